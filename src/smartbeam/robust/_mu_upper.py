@@ -26,21 +26,20 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse as sp
 
+from ._mu_barrier import Barrier, center
+from ._mu_scalings import Param, full_size, lam_max, normalize, param_for
 from ._square import Square
 
 S0, MU, DEC = 0.1, 50.0, 0.5
-EPS = 1e-8
 #: full Hermitian scalings only up to this many parameters (their Newton system is dense in
 #: them: 1,500 parameters = an 18 MB Hessian and ~0.1 s per step); larger structures (e.g.
 #: the paper's three repeated blocks beyond ~7 elements) use the diagonal scalings
 FULL_MAX_PARAMS = 1500
-__all__ = ["UpperState", "upper_bound", "initial_state", "lam_max", "param_for"]
+__all__ = ["UpperState", "upper_bound", "initial_state", "scalings_matrices"]
 
 
 @dataclass
@@ -56,115 +55,6 @@ class UpperState:
     def scaled(self, Msq):
         """The pre-balanced matrix diag(t) M diag(t)^-1 the parameters refer to."""
         return Msq if self.t is None else (self.t[:, None] * Msq) / self.t[None, :]
-
-
-class _Param:
-    """Linear map x -> (D, G): entries (r, c) of D and G get C @ x."""
-
-    def __init__(self, kinds, sizes, full: bool):
-        ends = np.cumsum([0, *sizes])
-        d_ent, g_ent = [], []          # (row, col, param, value)
-        pD = pG = 0
-        for kind, k, start in zip(kinds, sizes, ends[:-1], strict=True):
-            if kind == "f":
-                d_ent += [(start + i, start + i, pD, 1.0) for i in range(k)]
-                pD += 1
-                continue
-            ent, pD = _block_entries(start, k, pD, full)
-            d_ent += ent
-            if kind == "r":
-                ent, pG = _block_entries(start, k, pG, full)
-                g_ent += ent
-        self.N, self.full, self.pD, self.pG = int(ends[-1]), full, pD, pG
-        self.rD, self.cD, self.CD = _entries(d_ent, pD)
-        self.rG, self.cG, self.CG = _entries(g_ent, pG)
-        diag = self.rD == self.cD
-        self.a = np.real(self.CD[diag].sum(axis=0))           # tr of each D basis matrix
-        # D (diagonal) of the padded problem as a function of x: used to fit starting points
-        # D - EPS (tr D / N) I: the barrier keeps D well conditioned (cond <= ~N / EPS)
-        self.CDe = self.CD - (EPS / self.N) * np.outer(diag, self.a)
-        self.Ddiag = np.zeros((self.N, pD))
-        np.add.at(self.Ddiag, self.rD[diag], np.real(self.CD[diag]))
-        self.Gdiag = np.zeros((self.N, pG))
-        gdiag = self.rG == self.cG
-        np.add.at(self.Gdiag, self.rG[gdiag], np.real(self.CG[gdiag]))
-        # sparse copies (<= 2 nonzeros per row) for the Hessian products C^T H C
-        # transposes for the Hessian products C^T H C: sparse (<= 2 nonzeros per row of C)
-        # for full blocks, dense when small
-        tr = (lambda C: sp.csr_matrix(C.T)) if full else (lambda C: np.ascontiguousarray(C.T))
-        self.sDT, self.sDeT, self.sGT = tr(self.CD), tr(self.CDe), tr(self.CG)
-        self.ixD = (self.cD[:, None], self.rD[None, :])
-        self.ixDt = (self.cD[None, :], self.rD[:, None])
-        self.ixG = (self.cG[:, None], self.rG[None, :])
-        self.ixGt = (self.cG[None, :], self.rG[:, None])
-        self.ixDG = (self.cD[:, None], self.rG[None, :])
-        self.ixDGt = (self.cG[None, :], self.rD[:, None])
-
-    @property
-    def size(self) -> int:
-        return self.pD + self.pG
-
-    def diag(self, x):
-        """Diagonals (d, g) of D and G for the diagonal parametrization."""
-        d = self.Ddiag @ x[:self.pD]
-        g = self.Gdiag @ x[self.pD:] if self.pG else np.zeros(self.N)
-        return d, g
-
-    def mats(self, x):
-        D = np.zeros((self.N, self.N), dtype=complex)
-        G = np.zeros((self.N, self.N), dtype=complex)
-        D[self.rD, self.cD] = self.CD @ x[:self.pD]
-        if self.pG:
-            G[self.rG, self.cG] = self.CG @ x[self.pD:]
-        return D, G
-
-
-def _block_entries(start: int, k: int, p: int, full: bool):
-    """Entries of a k x k Hermitian block: X real k x k -> (X+X^T)/2 + j(X-X^T)/2."""
-    ent = []
-    if not full:
-        return [(start + i, start + i, p + i, 1.0) for i in range(k)], p + k
-    for i in range(k):
-        for j in range(k):
-            q = p + i * k + j
-            if i == j:
-                ent.append((start + i, start + i, q, 1.0))
-            else:
-                ent += [(start + i, start + j, q, 0.5 + 0.5j),
-                        (start + j, start + i, q, 0.5 - 0.5j)]
-    return ent, p + k * k
-
-
-def _entries(ent, p):
-    # sum duplicates (r, c) so that D[r, c] = C @ x is a plain assignment
-    keys = {}
-    for r, c, q, v in ent:
-        keys.setdefault((r, c), []).append((q, v))
-    rows = np.array([k[0] for k in keys], dtype=int)
-    cols = np.array([k[1] for k in keys], dtype=int)
-    C = np.zeros((len(keys), p), dtype=complex)
-    for i, lst in enumerate(keys.values()):
-        for q, v in lst:
-            C[i, q] += v
-    return rows, cols, C
-
-
-@lru_cache(maxsize=32)
-def param_for(kinds: tuple, sizes: tuple, full: bool) -> _Param:
-    return _Param(kinds, sizes, full)
-
-
-def lam_max(M, D, G) -> float:
-    """lambda_max(M^* D M + j(G M - M^* G), D); inf if D is not positive definite."""
-    try:
-        L = np.linalg.cholesky(D)
-    except np.linalg.LinAlgError:
-        return np.inf
-    GM = G @ M
-    A = M.conj().T @ D @ M + 1j * (GM - GM.conj().T)
-    Li = sla.solve_triangular(L, np.eye(len(D)), lower=True, check_finite=False)
-    H = Li @ A @ Li.conj().T
-    return float(np.linalg.eigvalsh(0.5 * (H + H.conj().T))[-1])
 
 
 def initial_state(sq: Square, Msq: np.ndarray) -> UpperState:
@@ -195,7 +85,7 @@ def initial_state(sq: Square, Msq: np.ndarray) -> UpperState:
     par = param_for(sq.kinds, sq.sizes, False)
     x = np.zeros(par.size)
     x[:par.pD] = np.linalg.lstsq(par.Ddiag, np.ones(par.N), rcond=None)[0]
-    return UpperState(False, _normalize(par, x), t=np.sqrt(v[g]))
+    return UpperState(False, normalize(par, x), t=np.sqrt(v[g]))
 
 
 def to_full(sq: Square, st: UpperState) -> UpperState:
@@ -211,131 +101,7 @@ def to_full(sq: Square, st: UpperState) -> UpperState:
     return UpperState(True, x, st.lam, t=st.t)
 
 
-def _normalize(par: _Param, x):
-    x = np.array(x, dtype=float)
-    return x * (par.N / (par.a @ x[:par.pD]))
-
-
-class _Barrier:
-    """phi(x, s) = tau s - log det(s Dk - A(x) + b D(x)) - log det D(x) - log(R2 - |g|^2)."""
-
-    def __init__(self, par: _Param, M, Dk, b, R2, a):
-        self.par, self.M, self.Mh, self.Dk, self.b, self.R2 = par, M, M.conj().T, Dk, b, R2
-        self.a = a                 # normalization a @ x[:pD] = N
-
-    def value(self, z, tau):
-        par, M = self.par, self.M
-        x, s = z[:-1], z[-1]
-        xg = x[par.pD:]
-        q = float(xg @ xg)
-        if q >= self.R2:
-            return np.inf, None
-        shift = EPS / par.N * float(par.a @ x[:par.pD])
-        if not par.full:               # diagonal D and G: no N x N products, D's factor free
-            d, g = par.diag(x)
-            if np.any(d - shift <= 0):
-                return np.inf, None
-            GM = g[:, None] * M
-            S = s * self.Dk + np.diag(self.b * d) - (self.Mh * d[None, :]) @ M \
-                - 1j * (GM - GM.conj().T)
-            Ld = np.diag(np.sqrt(d - shift))
-        else:
-            D, G = par.mats(x)
-            GM = G @ M
-            S = s * self.Dk + self.b * D - self.Mh @ D @ M - 1j * (GM - GM.conj().T)
-            try:
-                Ld = np.linalg.cholesky(D - shift * np.eye(par.N))
-            except np.linalg.LinAlgError:
-                return np.inf, None
-        try:
-            Ls = np.linalg.cholesky(0.5 * (S + S.conj().T))
-        except np.linalg.LinAlgError:
-            return np.inf, None
-        v = (tau * s - 2.0 * np.sum(np.log(np.diag(Ls).real))
-             - 2.0 * np.sum(np.log(np.diag(Ld).real)) - np.log(self.R2 - q))
-        return float(v), (Ls, Ld, q)
-
-    def newton(self, z, tau, fac):
-        """Newton direction (with tr D fixed) and decrement."""
-        par, M, Mh, Dk, t = self.par, self.M, self.Mh, self.Dk, self.b
-        Ls, Ld, q = fac
-        N = par.N
-        I = np.eye(N)
-        W = sla.cho_solve((Ls, True), I, check_finite=False)
-        Di = (np.diag(1.0 / np.diag(Ld).real ** 2) if not par.full
-              else sla.cho_solve((Ld, True), I, check_finite=False))
-        X = W @ Mh
-        Xs = X.conj().T
-        Y = M @ X
-        Q = W @ Dk @ W
-        a, b = par.ixD, par.ixDt
-        HDD = t * t * W[a] * W[b] - t * X[a] * Xs[b] - t * Xs[a] * X[b] + Y[a] * Y[b]
-        rc = (par.cD, par.rD)
-        gD = -(t * W - Y)[rc]
-        hsD = (t * Q - M @ Q @ Mh)[rc]
-        CDT, CDeT = par.sDT, par.sDeT
-        H = [[_sandwich(CDT, HDD, CDT) + _sandwich(CDeT, Di[a] * Di[b], CDeT)]]
-        g = [np.real(CDT @ gD) - np.real(CDeT @ Di[rc])]
-        hs = [np.real(CDT @ hsD)]
-        if par.pG:
-            CGT = par.sGT
-            a, b = par.ixG, par.ixGt
-            HGG = -Xs[a] * Xs[b] + Y[a] * W[b] + W[a] * Y[b] - X[a] * X[b]
-            a, b = par.ixDG, par.ixDGt
-            HDG = -1j * (t * W[a] * Xs[b] - t * X[a] * W[b] - Xs[a] * Y[b] + Y[a] * X[b])
-            rc = (par.cG, par.rG)
-            xg = z[par.pD:-1]
-            den = self.R2 - q
-            g.append(np.real(CGT @ (1j * (Xs - X)[rc])) + 2.0 * xg / den)
-            H22 = _sandwich(CGT, HGG, CGT) + (2.0 / den) * np.eye(par.pG) \
-                + (4.0 / den**2) * np.outer(xg, xg)
-            H12 = _sandwich(CDT, HDG, CGT)
-            H = [[H[0][0], H12], [H12.T, H22]]
-            hs.append(np.real(CGT @ (-1j * (M @ Q - Q @ Mh)[rc])))
-        p = par.size
-        K = np.zeros((p + 2, p + 2))
-        K[:p, :p] = np.block(H)
-        K[:p, p] = K[p, :p] = np.concatenate(hs)
-        K[p, p] = np.real(np.sum(Q * Dk.T))
-        K[:par.pD, p + 1] = K[p + 1, :par.pD] = self.a
-        grad = np.concatenate(g + [[tau - np.real(np.sum(W * Dk.T))]])
-        rhs = np.concatenate([-grad, [0.0]])
-        try:
-            dz = np.linalg.solve(K, rhs)[:p + 1]
-        except np.linalg.LinAlgError:
-            dz = np.linalg.lstsq(K, rhs, rcond=None)[0][:p + 1]
-        return dz, float(-grad @ dz)
-
-
-def _sandwich(LT, H, RT):
-    """Re(L^T H R) for L^T and R^T (sparse or dense)."""
-    return np.real(np.asarray(LT @ (RT @ H.T).T))
-
-
-def _center(bar: _Barrier, z, tau, val, fac, budget, dec_tol=1e-2):
-    """Damped Newton on phi(., tau) from a strictly feasible z."""
-    used = 0
-    a_last = 1.0
-    while used < budget:
-        dz, dec = bar.newton(z, tau, fac)
-        used += 1
-        if not np.isfinite(dec) or dec < 0:
-            break
-        a = min(1.0, 4.0 * a_last)       # infeasible trial steps cost a failed Cholesky each
-        while a > 1e-10:
-            v2, f2 = bar.value(z + a * dz, tau)
-            if v2 <= val - 0.25 * a * dec:
-                break
-            a *= 0.5
-        else:
-            break
-        z, val, fac, a_last = z + a * dz, v2, f2, a
-        if dec < dec_tol:
-            break
-    return z, val, fac, used
-
-
-def gevp(par: _Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
+def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
          max_newton: int = 300, deadline: float = np.inf, outer: int = 30):
     """Minimize lambda_max(A(x), D(x)) from x0; returns (lam, x, newton steps).
 
@@ -345,7 +111,7 @@ def gevp(par: _Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
     the best point so far and the normalization tr(D_k^-1 D) = N.
     """
     N = par.N
-    x = _normalize(par, x0)
+    x = normalize(par, x0)
     D, G = par.mats(x)
     lam = lam_max(M, D, G)
     best_lam, best_x, used = lam, x.copy(), 0
@@ -365,7 +131,7 @@ def gevp(par: _Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
         a = np.real(par.CD.T @ Dki[par.cD, par.rD])
         x = x * (N / (a @ x[:par.pD]))
         Dk = par.mats(x)[0]
-        bar = _Barrier(par, M, Dk, b, R2, a)
+        bar = Barrier(par, M, Dk, b, R2, a)
         D, G = par.mats(x)
         GM = G @ M
         A = M.conj().T @ D @ M + 1j * (GM - GM.conj().T) - b * D
@@ -378,7 +144,7 @@ def gevp(par: _Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
             break
         infeasible = False
         while used < max_newton:
-            z, val, fac, k = _center(bar, z, tau, val, fac, max_newton - used, DEC)
+            z, val, fac, k = center(bar, z, tau, val, fac, max_newton - used, DEC)
             used += k
             if z[-1] - deg / tau > 0:
                 infeasible = True        # psi(b) > 0 (duality): b is below the optimum
@@ -411,12 +177,6 @@ def gevp(par: _Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
         if b <= b_lo:
             b = 0.5 * (b_lo + best_lam)
     return best_lam, best_x, used
-
-
-def full_size(sq: Square) -> int:
-    """Number of real parameters of the full Hermitian D-G scalings."""
-    return sum(1 if kind == "f" else (2 if kind == "r" else 1) * k * k
-               for kind, k in zip(sq.kinds, sq.sizes, strict=True))
 
 
 def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
