@@ -8,7 +8,7 @@ ComplexFull(4, 4). Per frequency (warm-started chain over a log grid, as in a sw
 matrices with the repeated blocks split into independent real scalars, in a subprocess under a
 timeout. Also the whole robust-performance sweep (``sb.robust_performance``) of the 4-element
 model. Usage: OPENBLAS_NUM_THREADS=1 python benchmarks/bench_mu.py [--elements 4 10 25]
-[--nfreq 30] [--ab13md-freqs 3] [--timeout 120] [--lower-only]
+[--grid 500] [--nfreq 500 50 10] [--ab13md-freqs 3] [--timeout 120] [--lower-only]
 """
 
 from __future__ import annotations
@@ -60,10 +60,12 @@ def run_ab13md(mats, nreal, timeout):
     return q.get()
 
 
-def bench(n_el, nfreq, nab, timeout):
+def bench(n_el, nfreq, nab, timeout, grid=500):
+    """Warm-started chain over ``nfreq`` evenly spaced points of a ``grid``-point log grid
+    (10..1e4 rad/s): with nfreq == grid, the per-frequency cost of a 500-point sweep."""
     up, sysw, blocks = rp_system(n_el)
     nreal = sum(b.n for b in up.blocks)
-    w = np.logspace(1, 4, nfreq)
+    w = np.logspace(1, 4, grid)[np.linspace(0, grid - 1, nfreq).round().astype(int)]
     G = freqresp(sysw, w)
     res = {}
     for mode, kw in (("upper", {"lower": False}), ("lower", {"upper": False}), ("both", {})):
@@ -104,7 +106,12 @@ def bench_lower(n_el, nfreq):
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--elements", type=int, nargs="+", default=[4, 10, 25])
-    ap.add_argument("--nfreq", type=int, default=30)
+    ap.add_argument("--grid", type=int, default=500,
+                    help="points of the log grid 10..1e4 rad/s (the issue's 500-point sweep)")
+    ap.add_argument("--nfreq", type=int, nargs="+", default=[500, 50, 10],
+                    help="timed points per size (evenly spaced on the grid; the last value "
+                         "repeats for further sizes): all 500 at 4 elements, a subset where "
+                         "one frequency takes seconds")
     ap.add_argument("--ab13md-freqs", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=120.0)
     ap.add_argument("--lower-elements", type=int, nargs="*", default=[4, 10],
@@ -116,15 +123,16 @@ def main():
     print(f"{'elem':>4} {'lower old ms':>12} {'lower (power) ms':>16} {'speed-up':>8}"
           f" {'new/old min':>11} {'median':>7} {'max':>7}")
     for n_el in a.lower_elements:
-        old, new, r = bench_lower(n_el, a.nfreq)
+        old, new, r = bench_lower(n_el, 30)
         print(f"{n_el:4d} {1e3 * old:12.1f} {1e3 * new:16.1f} {old / new:7.1f}x"
               f" {r.min():11.4f} {np.median(r):7.4f} {r.max():7.4f}", flush=True)
     if a.lower_only:
         return
-    print(f"{'elem':>4} {'size':>5} {'upper ms':>9} {'lower ms':>9} {'both ms':>9}"
-          f" {'ab13md ms':>10} {'ab13md/upper':>12} {'max ours/ab13md':>16}")
-    for n_el in a.elements:
-        size, res, idx, ab = bench(n_el, a.nfreq, a.ab13md_freqs, a.timeout)
+    print(f"{'elem':>4} {'size':>5} {'freqs':>5} {'upper ms':>9} {'lower ms':>9} {'both ms':>9}"
+          f" {'ab13md ms':>10} {'ab13md/upper':>12} {'ours/ab13md min max':>20}")
+    for i, n_el in enumerate(a.elements):
+        nf = a.nfreq[min(i, len(a.nfreq) - 1)]
+        size, res, idx, ab = bench(n_el, nf, a.ab13md_freqs, a.timeout, a.grid)
         up_ms, lo_ms, both_ms = (1e3 * res[m][0] for m in ("upper", "lower", "both"))
         if ab is None:
             ab_s, ratio, upr = "did not finish", "-", "-"
@@ -132,9 +140,10 @@ def main():
             ab_ms = 1e3 * float(np.median([t for t, _ in ab]))
             ours = res["upper"][1][idx, 1]
             ab_s, ratio = f"{ab_ms:10.1f}", f"{ab_ms / up_ms:11.1f}x"
-            upr = f"{np.max(ours / np.array([m for _, m in ab])):16.4f}"
-        print(f"{n_el:4d} {size:5d} {up_ms:9.1f} {lo_ms:9.1f} {both_ms:9.1f}"
-              f" {ab_s:>10} {ratio:>12} {upr:>16}", flush=True)
+            q = ours / np.array([m for _, m in ab])
+            upr = f"{q.min():.5f} {q.max():.5f}"
+        print(f"{n_el:4d} {size:5d} {nf:5d} {up_ms:9.1f} {lo_ms:9.1f} {both_ms:9.1f}"
+              f" {ab_s:>10} {ratio:>12} {upr:>20}", flush=True)
     up, _, _ = rp_system(4)
     model = sb.assemble(sb.paper_beam())
     K = sb.h2syn(sb.plant(model)).K
@@ -142,7 +151,8 @@ def main():
     r = sb.robust_performance(up, K, paper_weight())
     print(f"robust_performance sweep, 4 elements: {r.omega.size} frequencies in "
           f"{time.perf_counter() - t:.1f} s; peak mu in [{r.peak_lower:.4g}, "
-          f"{r.peak_upper:.4g}]")
+          f"{r.peak_upper:.4g}] at {r.peak_frequency:.3g} rad/s (whole axis: the paper "
+          f"weight's DC gain is 1000)")
     t = time.perf_counter()
     m = sb.robstab(up, K)
     print(f"robstab sweep, 4 elements: {m.omega.size} frequencies in "

@@ -15,6 +15,8 @@ import scipy.linalg as sla
 from ._mu_scalings import EPS, Param
 
 __all__ = ["Barrier", "center"]
+_potrf, _potri = sla.lapack.zpotrf, sla.lapack.zpotri
+_gesv = sla.lapack.dgesv
 
 
 class Barrier:
@@ -23,47 +25,108 @@ class Barrier:
     def __init__(self, par: Param, M, Dk, b, R2, a):
         self.par, self.M, self.Mh, self.Dk, self.b, self.R2 = par, M, M.conj().T, Dk, b, R2
         self.a = a                 # normalization a @ x[:pD] = N
+        self.dk = np.real(np.diag(Dk)).copy()
 
     def value(self, z, tau):
-        par, M = self.par, self.M
+        """phi at z = (x, s) and the factors reused by :meth:`newton` (inf, None outside)."""
+        par = self.par
         x, s = z[:-1], z[-1]
         xg = x[par.pD:]
         q = float(xg @ xg)
         if q >= self.R2:
             return np.inf, None
         shift = EPS / par.N * float(par.a @ x[:par.pD])
-        if not par.full:               # diagonal D and G: no N x N products, D's factor free
-            d, g = par.diag(x)
-            if np.any(d - shift <= 0):
-                return np.inf, None
-            GM = g[:, None] * M
-            S = s * self.Dk + np.diag(self.b * d) - (self.Mh * d[None, :]) @ M \
-                - 1j * (GM - GM.conj().T)
-            Ld = np.diag(np.sqrt(d - shift))
+        if par.full:
+            S, logdet_d, Ld = self._s_entries(x, s, shift)
         else:
-            D, G = par.mats(x)
-            GM = G @ M
-            S = s * self.Dk + self.b * D - self.Mh @ D @ M - 1j * (GM - GM.conj().T)
-            try:
-                Ld = np.linalg.cholesky(D - shift * np.eye(par.N))
-            except np.linalg.LinAlgError:
-                return np.inf, None
-        try:
-            Ls = np.linalg.cholesky(0.5 * (S + S.conj().T))
-        except np.linalg.LinAlgError:
+            S, logdet_d, Ld = self._s_diag(x, s, shift)
+        if S is None:
             return np.inf, None
-        v = (tau * s - 2.0 * np.sum(np.log(np.diag(Ls).real))
-             - 2.0 * np.sum(np.log(np.diag(Ld).real)) - np.log(self.R2 - q))
+        Ls, info = _potrf(S, lower=1, clean=0)    # reads the lower triangle only
+        if info != 0:
+            return np.inf, None
+        v = tau * s - 2.0 * np.sum(np.log(np.diag(Ls).real)) - logdet_d - np.log(self.R2 - q)
         return float(v), (Ls, Ld, q)
+
+    def _s_diag(self, x, s, shift):
+        """S for diagonal D and G (one product; D's factor is its diagonal e = d - shift)."""
+        d, g = self.par.diag(x)
+        e = d - shift
+        if e.min() <= 0:
+            return None, 0.0, None
+        GM = g[:, None] * self.M
+        S = -((self.Mh * d[None, :]) @ self.M) - 1j * (GM - GM.conj().T)
+        S.flat[::len(d) + 1] += s * self.dk + self.b * d
+        return S, float(np.sum(np.log(e))), e
+
+    def _s_entries(self, x, s, shift):
+        D, G = self.par.mats(x)
+        GM = G @ self.M
+        S = s * self.Dk + self.b * D - self.Mh @ D @ self.M - 1j * (GM - GM.conj().T)
+        try:
+            Ld = np.linalg.cholesky(D - shift * np.eye(self.par.N))
+        except np.linalg.LinAlgError:
+            return None, 0.0, None
+        return S, 2.0 * float(np.sum(np.log(np.diag(Ld).real))), Ld
 
     def newton(self, z, tau, fac):
         """Newton direction (with tr D fixed) and decrement."""
+        if not self.par.full:
+            return self.newton_diag(z, tau, fac)
+        return self.newton_entries(z, tau, fac)
+
+    def newton_diag(self, z, tau, fac):
+        """:meth:`newton` for diagonal D and G in two N x N products.
+
+        With W = S^-1, X = W M^*, Y = M X (W, Y Hermitian) and D_k = diag(dk), every Hessian
+        block is a real elementwise product: HDD = b^2 |W|^2 - b(|X|^2 + |X|^2^T) + |Y|^2,
+        HGG = 2 Re(Y o conj W - X^* o conj X), HDG = 2 Im(b W o conj X - X^* o conj Y), and
+        the s-couplings are diag(W D_k W) = |W|^2 dk, diag(M W D_k W M^*) = |X|^2^T dk,
+        diag(M W D_k W) = (W o conj X)^T dk; the 0/1 maps of ``par`` sum them onto x.
+        """
+        par, t, dk = self.par, self.b, self.dk
+        Ls, e, q = fac
+        W = _inverse(Ls)
+        X = W @ self.Mh
+        Y = self.M @ X
+        P, Pe = par.Ddiag, par.Ddiag_e
+        aW2, aX2 = np.abs(W) ** 2, np.abs(X) ** 2
+        HDD = (t * t) * aW2 - t * (aX2 + aX2.T) + np.abs(Y) ** 2
+        ie = 1.0 / e                              # 1 / (d - shift)
+        dW, dQ = np.diag(W).real, aW2 @ dk
+        p, pD = par.size, par.pD
+        K = np.zeros((p + 2, p + 2))
+        grad = np.empty(p + 1)
+        K[:pD, :pD] = P.T @ HDD @ P + (Pe.T * (ie * ie)[None, :]) @ Pe
+        grad[:pD] = (np.diag(Y).real - t * dW) @ P - ie @ Pe
+        K[:pD, p] = K[p, :pD] = (t * dQ - dk @ aX2) @ P
+        if par.pG:
+            Qg = par.Gdiag
+            Xs = X.conj().T
+            WX = W * X.conj()
+            HGG = 2.0 * np.real(Y * W.conj() - Xs * X.conj())
+            HDG = 2.0 * np.imag(t * WX - Xs * Y.conj())
+            xg = z[pD:-1]
+            den = self.R2 - q
+            K[pD:p, pD:p] = (Qg.T @ HGG @ Qg + (2.0 / den) * np.eye(par.pG)
+                             + (4.0 / den**2) * np.outer(xg, xg))
+            K[:pD, pD:p] = P.T @ HDG @ Qg
+            K[pD:p, :pD] = K[:pD, pD:p].T
+            grad[pD:p] = (2.0 * np.diag(X).imag) @ Qg + 2.0 * xg / den
+            K[pD:p, p] = K[p, pD:p] = (2.0 * (dk @ WX).imag) @ Qg
+        K[p, p] = dQ @ dk
+        K[:pD, p + 1] = K[p + 1, :pD] = self.a
+        grad[p] = tau - dW @ dk
+        return _solve_kkt(K, grad)
+
+    def newton_entries(self, z, tau, fac):
+        """:meth:`newton` for any parametrization (entry lists; full Hermitian blocks)."""
         par, M, Mh, Dk, t = self.par, self.M, self.Mh, self.Dk, self.b
         Ls, Ld, q = fac
         N = par.N
         I = np.eye(N)
         W = sla.cho_solve((Ls, True), I, check_finite=False)
-        Di = (np.diag(1.0 / np.diag(Ld).real ** 2) if not par.full
+        Di = (np.diag(1.0 / Ld) if Ld.ndim == 1          # diagonal D: Ld = d - shift
               else sla.cho_solve((Ld, True), I, check_finite=False))
         X = W @ Mh
         Xs = X.conj().T
@@ -100,12 +163,26 @@ class Barrier:
         K[p, p] = np.real(np.sum(Q * Dk.T))
         K[:par.pD, p + 1] = K[p + 1, :par.pD] = self.a
         grad = np.concatenate(g + [[tau - np.real(np.sum(W * Dk.T))]])
-        rhs = np.concatenate([-grad, [0.0]])
-        try:
-            dz = np.linalg.solve(K, rhs)[:p + 1]
-        except np.linalg.LinAlgError:
-            dz = np.linalg.lstsq(K, rhs, rcond=None)[0][:p + 1]
-        return dz, float(-grad @ dz)
+        return _solve_kkt(K, grad)
+
+
+def _inverse(L):
+    """S^-1 from the lower Cholesky factor of S (LAPACK potri, then the Hermitian fill)."""
+    Li, _ = _potri(L, lower=1)
+    Li = np.tril(Li)
+    W = Li + Li.conj().T
+    W.flat[::len(W) + 1] *= 0.5
+    return W
+
+
+def _solve_kkt(K, grad):
+    """Newton step of the equality-constrained (tr D fixed) system, and its decrement."""
+    rhs = np.concatenate([-grad, [0.0]])
+    _, _, dz, info = _gesv(K, rhs)
+    if info != 0:
+        dz = np.linalg.lstsq(K, rhs, rcond=None)[0]
+    dz = dz[:-1]
+    return dz, float(-grad @ dz)
 
 
 def _sandwich(LT, H, RT):

@@ -47,6 +47,7 @@ class Param:
         self.CDe = self.CD - (EPS / self.N) * np.outer(diag, self.a)
         self.Ddiag = np.zeros((self.N, pD))
         np.add.at(self.Ddiag, self.rD[diag], np.real(self.CD[diag]))
+        self.Ddiag_e = self.Ddiag - (EPS / self.N) * self.a[None, :]
         self.Gdiag = np.zeros((self.N, pG))
         gdiag = self.rG == self.cG
         np.add.at(self.Gdiag, self.rG[gdiag], np.real(self.CG[gdiag]))

@@ -34,7 +34,9 @@ from ._mu_barrier import Barrier, center
 from ._mu_scalings import Param, full_size, lam_max, normalize, param_for
 from ._square import Square
 
-S0, MU, DEC = 0.1, 50.0, 0.5
+#: barrier: first gap S0 b, weight factor MU, centering decrement DEC; next level's gap
+#: GAPF |s|; a level ends once its gap is below ACC |s|
+S0, MU, DEC, GAPF, ACC = 0.1, 20.0, 0.5, 0.3, 0.05
 #: full Hermitian scalings only up to this many parameters (their Newton system is dense in
 #: them: 1,500 parameters = an 18 MB Hessian and ~0.1 s per step); larger structures (e.g.
 #: the paper's three repeated blocks beyond ~7 elements) use the diagonal scalings
@@ -101,82 +103,92 @@ def to_full(sq: Square, st: UpperState) -> UpperState:
     return UpperState(True, x, st.lam, t=st.t)
 
 
+def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget):
+    """One level: the barrier path of psi(b) from x (D_k = D(x), lambda(x) = lam) at
+    barrier gap ``gap``, tightened by MU until accurate enough for the outer iteration.
+
+    Returns (z, fac, tau, Dk, infeasible, steps); ``fac`` is None if the start failed."""
+    Dk = par.mats(x)[0]
+    a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])     # tr(D_k^-1 D(x)) = a @ x
+    bar = Barrier(par, M, Dk, b, R2, a)
+    deg = 2 * par.N + 1
+    g = min(max(gap, 1e-3 * tol * abs(b)), S0 * abs(b)) + 1e-300
+    z = np.concatenate([x, [lam - b + g]])     # lambda_max(A - b D, D_k) = lam - b at x
+    tau = deg / g
+    val, fac = bar.value(z, tau)
+    used, infeasible = 0, False
+    while fac is not None and used < budget:
+        z, val, fac, k = center(bar, z, tau, val, fac, budget - used, DEC)
+        used += k
+        g, s = deg / tau, z[-1]
+        if s - g > 0:
+            infeasible = True            # psi(b) > 0 (duality): b is below the optimum
+            break
+        if (b == target2 and s < 0) or g < 0.3 * tol * abs(b) or g < ACC * abs(s):
+            break
+        tau *= MU
+        val, fac = bar.value(z, tau)
+    return z, fac, tau, Dk, infeasible, used
+
+
 def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
-         max_newton: int = 300, deadline: float = np.inf, outer: int = 30):
+         max_newton: int = 300, deadline: float = np.inf, outer: int = 40):
     """Minimize lambda_max(A(x), D(x)) from x0; returns (lam, x, newton steps).
 
-    Outer loop: a safeguarded Newton iteration on psi(b) = min_x lambda_max(A(x) - b D(x),
-    D_k) = 0, whose root is the optimum for any D_k > 0 (psi(b) > 0 certifies b < optimum);
-    each psi(b) is a convex eigenvalue problem solved by the barrier method, with D_k = D at
-    the best point so far and the normalization tr(D_k^-1 D) = N.
+    Dinkelbach iteration with the reference scaling D_k = D(x_k): the level
+    b_k = lambda_max(A(x_k), D(x_k)) is an achieved value, and the barrier solution x of
+    psi(b_k) = min_x lambda_max(A(x) - b_k D(x), D_k) < 0 has lambda_max(A(x), D(x)) < b_k
+    unless b_k is optimal (psi(b) = 0 exactly at the optimum, for any D_k > 0). The first
+    level may be ``target2`` itself (a feasibility test; s - gap > 0 there certifies that
+    the target is below the optimum). Each level's first barrier gap is a fraction of the
+    previous level's progress |s|, so it starts near its central path. Stops when |s| + gap
+    is below ``tol`` b times the slope of psi, or when a level no longer improves.
     """
     N = par.N
     x = normalize(par, x0)
-    D, G = par.mats(x)
-    lam = lam_max(M, D, G)
+    lam = lam_max(M, *par.mats(x))
     best_lam, best_x, used = lam, x.copy(), 0
     if not np.isfinite(lam):
         return best_lam, best_x, used
-    R2 = 1e8 * N
-    deg = 2 * N + 1
-    b, b_lo = lam, -np.inf
-    if 0 < target2 < lam:
-        b = target2     # first test the target level itself: feasibility there is enough
+    R2 = max(1e8 * N, 1e2 * float(x[par.pD:] @ x[par.pD:]))
+    b = target2 if 0 < target2 < lam else lam
+    gap = S0 * abs(b)
     for _ in range(outer):
         if best_lam < target2 or used >= max_newton or time.monotonic() > deadline:
             break
-        x = best_x
-        Dk = par.mats(x)[0]
-        Dki = np.linalg.inv(Dk)
-        a = np.real(par.CD.T @ Dki[par.cD, par.rD])
-        x = x * (N / (a @ x[:par.pD]))
-        Dk = par.mats(x)[0]
-        bar = Barrier(par, M, Dk, b, R2, a)
-        D, G = par.mats(x)
-        GM = G @ M
-        A = M.conj().T @ D @ M + 1j * (GM - GM.conj().T) - b * D
-        s0 = float(sla.eigh(0.5 * (A + A.conj().T), Dk, eigvals_only=True)[-1])
-        s = s0 + S0 * abs(b) + 1e-300
-        z = np.concatenate([x, [s]])
-        tau = deg / (s - s0)
-        val, fac = bar.value(z, tau)
+        prev = best_lam
+        z, fac, tau, Dk, infeasible, k = _level(par, M, best_x, prev, b, gap, R2, tol,
+                                                target2, max_newton - used)
+        used += k
         if fac is None:
             break
-        infeasible = False
-        while used < max_newton:
-            z, val, fac, k = center(bar, z, tau, val, fac, max_newton - used, DEC)
-            used += k
-            if z[-1] - deg / tau > 0:
-                infeasible = True        # psi(b) > 0 (duality): b is below the optimum
-                break
-            if deg / tau < 0.3 * tol * abs(b) or z[-1] < -deg / tau * 10:
-                break
-            if b == target2 and z[-1] < 0:
-                break           # lambda_max(A, D) < target^2 at this point: certified
-            tau *= MU
-            val, fac = bar.value(z, tau)
         y, s = z[:-1], z[-1]
+        gap = max((2 * N + 1) / tau, GAPF * abs(s))
         D, G = par.mats(y)
         lam = lam_max(M, D, G)
-        prev = best_lam
         if lam < best_lam:
             best_lam, best_x = lam, y.copy()
-        if infeasible:
-            b_lo = max(b_lo, b)
-        if best_lam <= b_lo + tol * abs(best_lam):
-            break
-        if s >= 0:                      # b at or below the optimum (not certified)
-            b_lo = max(b_lo, b - tol * abs(b))
-            b = 0.5 * (b + best_lam)
-            continue
-        if best_lam > prev * (1 - tol):
-            break                       # no progress at a feasible level: converged
-        W = sla.cho_solve((fac[0], True), np.eye(N), check_finite=False)
-        slope = np.real(np.sum(W * D.T)) / np.real(np.sum(W * Dk.T))
-        b = min(b + s / max(slope, 1e-300), best_lam)
-        if b <= b_lo:
-            b = 0.5 * (b_lo + best_lam)
+        if b >= prev and not infeasible:          # a Dinkelbach level: converged?
+            W = sla.cho_solve((fac[0], True), np.eye(N), check_finite=False)
+            slope = np.real(np.sum(W * D.T)) / np.real(np.sum(W * Dk.T))
+            if abs(s) + gap < tol * abs(b) * slope or best_lam > prev * (1 - 0.1 * tol):
+                break
+        b = best_lam
     return best_lam, best_x, used
+
+
+def _cornered(par: Param, st: UpperState, floor: float = 1e-6) -> bool:
+    """Whether a diagonal D entry sits near the barrier's floor (D_i -> EPS tr D / N).
+
+    There G_i / D_i is large: a degenerate corner where a real scalar is handled by G
+    alone. It can be a plateau that the barrier iteration does not leave (measured on the
+    paper's structure: 0.1 % above the optimum from a balanced start), so such points are
+    not trusted as warm starts and are re-solved from the balanced start.
+    """
+    if st.full:
+        return False
+    d = par.diag(st.x)[0]
+    return bool(d.min() < floor * d.mean())
 
 
 def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
@@ -207,13 +219,21 @@ def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
     if warm is not None and warm.full and full and has_rep:
         best = warm
     else:
-        start = initial_state(sq, Msq)
-        start.lam = lam_of(start)
-        if warm is not None and not warm.full and warm.lam < start.lam:
+        cold = initial_state(sq, Msq)
+        cold.lam = lam_of(cold)
+        start = cold
+        if warm is not None and not warm.full and warm.lam < cold.lam \
+                and not _cornered(pd, warm):
             start = warm
         lam, x, used = gevp(pd, start.scaled(Msq), start.x, target2=t2, tol=tol,
                             max_newton=max_newton, deadline=deadline)
         best = UpperState(False, x, lam, used, t=start.t)
+        if start is not cold and best.lam >= t2 and _cornered(pd, best):
+            lam, x, k = gevp(pd, cold.scaled(Msq), cold.x, target2=t2, tol=tol,
+                             max_newton=max_newton, deadline=deadline)
+            used += k
+            if lam < best.lam:
+                best = UpperState(False, x, lam, used, t=cold.t)
         if warm is not None and warm.full and warm.lam < best.lam:
             best = warm
     if full and has_rep and best.lam >= t2 and time.monotonic() < deadline:

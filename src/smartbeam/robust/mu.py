@@ -192,9 +192,11 @@ def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
 
     Notes
     -----
-    Upper bound: D scalings, then D-G scalings of the mixed-mu bound minimized by L-BFGS on a
-    smoothed largest eigenvalue, full Hermitian D and G on repeated blocks; single blocks use
-    the closed forms (sigma_max, spectral radius, largest real eigenvalue). Lower bound: a
+    Upper bound: the D-G scalings of the mixed-mu bound (Fan, Tits & Doyle), the largest
+    generalized eigenvalue minimized by a Dinkelbach iteration over barrier-method levels;
+    diagonal scalings first, then (without ``warm_start``) full Hermitian D and G on
+    repeated blocks. Single blocks use the closed forms (sigma_max, spectral radius, largest
+    real eigenvalue). Lower bound: a power iteration for mixed structures, then a
     constrained search for the smallest structured Delta with an eigenvalue of
     :math:`M\Delta` at 1. See ``docs/mu.md``.
 

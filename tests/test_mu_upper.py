@@ -1,0 +1,125 @@
+"""The D-G upper-bound optimizer: its closed-form Newton system against the general assembly,
+its Dinkelbach iteration against long solves, and warm-started sweeps on the paper's
+structure against cold solves and slycot's AB13MD."""
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from numpy.testing import assert_allclose
+
+import smartbeam as sb
+from smartbeam.robust._mu_barrier import Barrier
+from smartbeam.robust._mu_scalings import lam_max, normalize, param_for
+from smartbeam.robust._mu_upper import UpperState, _cornered, gevp, initial_state, to_full
+from smartbeam.robust._square import square_form
+from smartbeam.robust.blocks import as_structure
+from smartbeam.robust.mu import solve
+
+KINDS = st.lists(st.tuples(st.sampled_from("rcf"), st.integers(1, 3)), min_size=1,
+                 max_size=4)
+
+
+def crandn(rng, *shape):
+    return rng.standard_normal(shape) + 1j * rng.standard_normal(shape)
+
+
+@settings(max_examples=25, deadline=None)
+@given(kinds=KINDS, seed=st.integers(0, 10**6))
+def test_diagonal_newton_system_equals_general_assembly(kinds, seed):
+    """newton_diag (closed-form elementwise Hessian) == newton_entries (entry lists)."""
+    rng = np.random.default_rng(seed)
+    par = param_for(tuple(k for k, _ in kinds), tuple(n for _, n in kinds), False)
+    M = crandn(rng, par.N, par.N)
+    M /= np.linalg.norm(M, 2)
+    x = np.abs(rng.standard_normal(par.size)) + 0.5
+    x[par.pD:] = 0.3 * rng.standard_normal(par.pG)
+    x = normalize(par, x)
+    Dk = np.diag(rng.uniform(0.5, 2.0, par.N)).astype(complex)
+    bar = Barrier(par, M, Dk, rng.uniform(0.3, 2.0), 1e8 * par.N, par.a)
+    z = np.concatenate([x, [5.0]])
+    val, fac = bar.value(z, 3.0)
+    assert np.isfinite(val)
+    d1, dec1 = bar.newton_diag(z, 3.0, fac)
+    d2, dec2 = bar.newton_entries(z, 3.0, fac)
+    assert_allclose(d1, d2, rtol=1e-9, atol=1e-9 * np.abs(d2).max())
+    assert_allclose(dec1, dec2, rtol=1e-7)     # -grad . dz: a sum with cancellation
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+@pytest.mark.parametrize("full", [False, True])
+def test_gevp_reaches_the_optimum_of_a_long_solve(seed, full):
+    """Default tolerance (1e-4 on beta^2) against 20x the Newton budget at tol 1e-9; the
+    value never exceeds the start."""
+    rng = np.random.default_rng(seed)
+    s = as_structure([sb.RealRepeated(2), sb.RealRepeated(1), sb.ComplexRepeated(2),
+                      sb.ComplexFull(2, 2)])
+    sq = square_form(s)
+    M = crandn(rng, sq.N, sq.N)
+    M /= np.linalg.norm(M, 2)
+    st0 = initial_state(sq, M)
+    if full:
+        st0 = to_full(sq, st0)
+    par = param_for(sq.kinds, sq.sizes, full)
+    Ms, x0 = st0.scaled(M), st0.x
+    start = lam_max(Ms, *par.mats(normalize(par, x0)))
+    lam, _, used = gevp(par, Ms, x0)
+    ref, _, _ = gevp(par, Ms, x0, tol=1e-9, max_newton=6000, outer=400)
+    assert lam <= start
+    assert ref <= lam <= ref * (1 + 2e-4)
+    assert 0 < used <= 300
+
+
+def test_corner_detection():
+    s = as_structure([sb.RealRepeated(2), sb.ComplexFull(1, 1)])
+    sq = square_form(s)
+    par = param_for(sq.kinds, sq.sizes, False)
+    x = normalize(par, np.array([1.0, 1.0, 1.0, 0.1, 0.1]))
+    assert not _cornered(par, UpperState(False, x))
+    x[0] = 1e-9
+    assert _cornered(par, UpperState(False, normalize(par, x)))
+    assert not _cornered(par, UpperState(True, x))
+
+
+@pytest.fixture(scope="module")
+def paper_rp_matrices():
+    """30 robust-performance matrices of the 4-element paper beam (H2 loop, 10/30/10 %)."""
+    from smartbeam.robust.performance import _sensitivity_plant, _weight, _weighted, paper_weight
+    from smartbeam.systems._ss import as_arrays
+    from smartbeam.systems.freqresp import freqresp
+
+    model = sb.assemble(sb.paper_beam(n_elements=4))
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3,
+                                                            stiffness=0.1))
+    K = as_arrays(sb.h2syn(sb.plant(model)).K)
+    N0 = sb.lft(_sensitivity_plant(up), (K.A, K.B, K.C, K.D), nu=up.nu, ny=up.ny)
+    sysw = _weighted(as_arrays(N0), up.n_delta, up.ny, _weight(paper_weight())[1])
+    G = freqresp(sysw, np.logspace(1, 4, 30))
+    return [G[:, :, k] for k in range(30)], [*up.blocks, sb.ComplexFull(up.ny, up.ny)]
+
+
+def test_warm_started_sweep_matches_cold_solves(paper_rp_matrices):
+    """A warm start from the previous frequency may not leave the bound above a cold
+    (balanced) diagonal solve: the degenerate-corner plateau once left it 0.4 % above."""
+    mats, blocks = paper_rp_matrices
+    prev, worst = None, 0.0
+    for M in mats:
+        prev = sb.mussv(M, blocks, warm_start=prev, lower=False)
+        cold = solve(M, blocks, lower=False, full=False)
+        assert prev.residual <= 1e-9 * prev.sigma_max**2
+        worst = max(worst, prev.upper / cold.upper)
+    assert worst <= 1 + 2e-4
+
+
+def test_paper_structure_not_above_ab13md(paper_rp_matrices):
+    """Diagonal scalings are AB13MD's set on the split structure; full Hermitian scalings of
+    the repeated real blocks are 1-3 % tighter on these matrices."""
+    slycot = pytest.importorskip("slycot")
+    mats, blocks = paper_rp_matrices
+    nb, it = np.array([1] * 24 + [4]), np.array([1] * 24 + [2])
+    for k in (0, 9, 20):
+        ref = slycot.ab13md(mats[k], nb, it)[0]
+        diag = solve(mats[k], blocks, lower=False, full=False)
+        assert diag.upper <= ref * (1 + 1e-4)
+    full = sb.mussv(mats[9], blocks, lower=False)
+    assert full.upper <= 0.99 * slycot.ab13md(mats[9], nb, it)[0]
