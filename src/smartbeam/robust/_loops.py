@@ -10,6 +10,7 @@ import numpy as np
 from ..errors import AssumptionError, ConfigError
 from ..systems._ss import StateSpaceArrays, as_arrays
 from ..systems.freqresp import freqresp
+from ._svd import svd
 from .mu import MuBounds, mussv
 from .mu import solve as mu_solve
 from .mu_response import _golden as _golden_max
@@ -262,7 +263,7 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
     up = np.array([pts[x][0] for x in ws])
     lo = np.array([pts[x][1] for x in ws])
     G = freqresp(s, ws)
-    sig = np.linalg.svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0]
+    sig = svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0]
     _ro(ws, up, lo, sig)
     i = int(np.argmax(up))
     peak_u, f_u = max((float(up[i]), float(ws[i])), refined_u, (binf.upper, np.inf))

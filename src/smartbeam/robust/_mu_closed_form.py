@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._svd import norm2, svd
 from .blocks import ComplexFull, RealRepeated, Structure
 
 __all__ = ["full_block", "complex_repeated", "real_repeated", "rank_one_mu"]
@@ -26,7 +27,7 @@ _COND_MAX = 1e8
 
 
 def full_block(M: np.ndarray):
-    U, s, Vh = np.linalg.svd(M)
+    U, s, Vh = svd(M)
     if s[0] == 0:
         return 0.0, None, np.eye(M.shape[1], dtype=complex), None
     delta = np.outer(Vh[0].conj(), U[:, 0].conj()) / s[0]
@@ -51,7 +52,7 @@ def complex_repeated(M: np.ndarray):
 def real_repeated(M: np.ndarray, real_tol: float = 1e-9):
     """Largest |real eigenvalue|; ``real_tol`` (relative to sigma_max) decides realness."""
     lam, T = _eig_basis(M)
-    smax = np.linalg.norm(M, 2)
+    smax = norm2(M)
     is_real = np.abs(lam.imag) <= real_tol * max(smax, 1e-300)
     mu = float(np.max(np.abs(lam.real[is_real]))) if is_real.any() else 0.0
     delta = None

@@ -32,6 +32,7 @@ import scipy.linalg as sla
 from scipy.optimize import minimize
 
 from ._mu_power import power_search, verify_perturbation
+from ._svd import svd
 from .blocks import ComplexFull, RealRepeated, Structure
 
 __all__ = ["lower_bound", "verify_perturbation"]
@@ -81,7 +82,7 @@ class _Param:
             if isinstance(b, RealRepeated):
                 p[sl] = blk[0, 0].real
             elif isinstance(b, ComplexFull):
-                U, sv, Vh = np.linalg.svd(blk)
+                U, sv, Vh = svd(blk)
                 u, v = U[:, 0] * sv[0], Vh[0].conj()
                 p[sl] = np.concatenate([u.real, u.imag, v.real, v.imag])
             else:
@@ -208,7 +209,7 @@ def _starts(M, s: Structure, n_random: int, rng):
     full = []
     for b, rs, cs in zip(s.blocks, s.row_slices, s.col_slices, strict=True):
         if isinstance(b, ComplexFull):
-            U, _, Vh = np.linalg.svd(M[cs, rs])
+            U, _, Vh = svd(M[cs, rs])
             full.append(np.outer(Vh[0].conj(), U[:, 0].conj()))
     if nreal <= 4:
         signs = [(1.0, *c) for c in itertools.product((1.0, -1.0), repeat=max(nreal - 1, 0))]

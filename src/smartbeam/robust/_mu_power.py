@@ -37,6 +37,7 @@ import warnings
 import numpy as np
 import scipy.linalg as sla
 
+from ._svd import norm2, svd
 from .blocks import ComplexFull, RealRepeated, Structure
 
 __all__ = ["power_lower", "power_search", "verify_perturbation"]
@@ -46,8 +47,8 @@ _TINY = 1e-300
 
 def verify_perturbation(M: np.ndarray, delta: np.ndarray, tol: float = 1e-8) -> bool:
     """True if ``I - M delta`` is singular to ``tol * (1 + |M| |delta|)``."""
-    smin = np.linalg.svd(np.eye(M.shape[0]) - M @ delta, compute_uv=False)[-1]
-    return bool(smin <= tol * (1.0 + np.linalg.norm(M, 2) * np.linalg.norm(delta, 2)))
+    smin = svd(np.eye(M.shape[0]) - M @ delta, compute_uv=False)[-1]
+    return bool(smin <= tol * (1.0 + norm2(M) * norm2(delta)))
 
 
 class _Blocks:
@@ -125,7 +126,7 @@ class _Blocks:
         for i, k in enumerate(self.kinds):
             blk = delta[self.rs[i], self.cs[i]] / max(nrm, _TINY)
             if k == "f":
-                U, _, Vh = np.linalg.svd(blk)
+                U, _, Vh = svd(blk)
                 parts.append((U[:, 0], Vh[0].conj()))
             elif k == "c":
                 g = blk[0, 0]
@@ -268,7 +269,7 @@ def _candidate(M, B: _Blocks, parts, a, z):
 
 def _starts(M, B: _Blocks, n_starts: int, rng):
     """Starting (parts, a, z): principal singular pair, then random vectors."""
-    U, _, Vh = np.linalg.svd(M)
+    U, _, Vh = svd(M)
     vecs = [(U[:, 0], Vh[0].conj())]
     m, n = M.shape
     for _ in range(max(n_starts - 1, 0)):
@@ -296,7 +297,7 @@ def _warm_start(M, B: _Blocks, delta):
     delta = np.asarray(delta, dtype=complex)
     parts = B.from_delta(delta)
     A = M @ delta
-    U, _, Vh = np.linalg.svd(np.eye(A.shape[0]) - A)
+    U, _, Vh = svd(np.eye(A.shape[0]) - A)
     ev = _eig_near_one(A, Vh[-1].conj(), U[:, -1], 2)
     if ev is None:
         return None

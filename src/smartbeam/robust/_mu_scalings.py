@@ -51,9 +51,8 @@ class Param:
         self.Gdiag = np.zeros((self.N, pG))
         gdiag = self.rG == self.cG
         np.add.at(self.Gdiag, self.rG[gdiag], np.real(self.CG[gdiag]))
-        # sparse copies (<= 2 nonzeros per row) for the Hessian products C^T H C
         # transposes for the Hessian products C^T H C: sparse (<= 2 nonzeros per row of C)
-        # for full blocks, dense when small
+        # for full blocks, dense for the diagonal parametrization
         tr = (lambda C: sp.csr_matrix(C.T)) if full else (lambda C: np.ascontiguousarray(C.T))
         self.sDT, self.sDeT, self.sGT = tr(self.CD), tr(self.CDe), tr(self.CG)
         self.ixD = (self.cD[:, None], self.rD[None, :])

@@ -25,6 +25,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ._mu_lower import verify_perturbation
+from ._svd import svd
 
 __all__ = ["RayResult", "ray_search"]
 
@@ -55,7 +56,7 @@ class _Loop:
         """A(delta), or None if I - D Delta is (numerically) singular."""
         dl = np.asarray(delta, dtype=float)[self.rep]
         E = np.eye(self.n) - self.D * dl[None, :]
-        if np.linalg.svd(E, compute_uv=False)[-1] < _WELL_POSED:
+        if svd(E, compute_uv=False)[-1] < _WELL_POSED:
             return None
         return self.A + (self.B * dl[None, :]) @ np.linalg.solve(E, self.C)
 

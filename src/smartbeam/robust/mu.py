@@ -20,6 +20,7 @@ from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
 from ._mu_upper import UpperState, scalings_matrices, upper_bound
 from ._square import square_form
+from ._svd import norm2
 from .blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure, as_structure
 
 __all__ = ["MuBounds", "MuScalings", "mussv"]
@@ -237,7 +238,7 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     s = as_structure(blocks)
     M = s.check_matrix(M)
     m, n = M.shape
-    smax = float(np.linalg.norm(M, 2))
+    smax = norm2(M)
     triv = _trivial(m, n, (n, m))
     if smax == 0.0:
         return MuBounds(0.0, 0.0, None, triv, s, 0.0, 0.0, "zero matrix")
@@ -285,7 +286,7 @@ def recertify(M, s: Structure, bounds: MuBounds) -> MuBounds | None:
     frequency); None if they certify nothing below sigma_max(M). ``lower`` is 0."""
     st = bounds._state[0]
     M = s.check_matrix(M)
-    smax = float(np.linalg.norm(M, 2))
+    smax = norm2(M)
     if st is None or smax == 0.0:
         return None
     sq = square_form(s)

@@ -41,6 +41,7 @@ from ._loops import (
     sweep_response,
     sweep_system,
 )
+from ._svd import svd
 from .blocks import ComplexFull
 from .mu_response import auto_grid
 from .uncertainty import UncertainPlant
@@ -251,7 +252,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         from ..systems.norms import hinfnorm
 
         Gs = freqresp(S, sw.omega)
-        nominal = np.linalg.svd(np.moveaxis(Gs, -1, 0), compute_uv=False)[:, 0]
+        nominal = svd(np.moveaxis(Gs, -1, 0), compute_uv=False)[:, 0]
         npk, nf = hinfnorm(S, rtol=1e-6)
     else:
         grid = (np.asarray(omega, float).ravel() if omega is not None
@@ -267,7 +268,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
 
         sw = sweep_response(resp, blocks, grid, rtol=rtol, max_time=max_time)
         Gs = resp(sw.omega)[nd:, nd:]
-        nominal = np.linalg.svd(np.moveaxis(Gs, -1, 0), compute_uv=False)[:, 0]
+        nominal = svd(np.moveaxis(Gs, -1, 0), compute_uv=False)[:, 0]
         i = int(np.argmax(nominal))
         npk, nf = float(nominal[i]), float(sw.omega[i])
     nominal.setflags(write=False)

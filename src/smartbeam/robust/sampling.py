@@ -25,6 +25,7 @@ from ..systems._ss import partition
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft
 from ._loops import controller_arrays, stability_tol
+from ._svd import svd
 from .uncertainty import CHANNELS, UncertainPlant
 
 __all__ = ["SampledRobustness", "sample_robustness"]
@@ -191,7 +192,7 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
             continue
         w = np.union1d(grid, np.abs(poles.imag[poles.imag > 0]))
         G = freqresp(sys, w)
-        sig = np.linalg.svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0]
+        sig = svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0]
         if wabs is not None:
             sig = sig * wabs(w)
         perf[i] = sig.max()
