@@ -1,5 +1,5 @@
 """The SVD helper falls back to LAPACK gesvd when NumPy's gesdd reports non-convergence
-(seen on a finite 154 x 154 robust-performance matrix of the 25-element beam)."""
+(seen on a finite 172 x 172 robust-performance matrix of the 25-element beam)."""
 
 import numpy as np
 from numpy.testing import assert_allclose

@@ -1,7 +1,7 @@
 """Singular value decompositions that do not fail on finite input.
 
 NumPy's SVD is LAPACK ``gesdd`` (divide and conquer), which can report non-convergence on
-finite, badly scaled matrices (seen on a 154 x 154 robust-performance matrix of the
+finite, badly scaled matrices (seen on a 172 x 172 robust-performance matrix of the
 25-element beam). Then the QR-iteration driver ``gesvd`` is used for that matrix.
 """
 
