@@ -36,7 +36,7 @@ from ._square import Square
 
 #: barrier: first gap S0 b, weight factor MU, centering decrement DEC; next level's gap
 #: GAPF |s|; a level ends once its gap is below ACC |s|
-S0, MU, DEC, GAPF, ACC = 0.1, 20.0, 0.5, 0.3, 0.05
+S0, MU, DEC, GAPF, ACC = 0.1, 20.0, 0.5, 0.3, 10.0
 #: full Hermitian scalings only up to this many parameters (their Newton system is dense in
 #: them: 1,500 parameters = an 18 MB Hessian and ~0.1 s per step); larger structures (e.g.
 #: the paper's three repeated blocks beyond ~7 elements) use the diagonal scalings
