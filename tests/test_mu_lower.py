@@ -105,3 +105,24 @@ def test_no_destabilizing_perturbation_gives_zero():
     M = np.diag([1j, 2j, -1 + 1j])
     b = sb.mussv(M, [sb.RealRepeated(3)])
     assert b.lower == 0 and b.perturbation is None and b.upper == 0
+
+
+def test_eigenvalue_near_one_from_a_nearby_start_matches_full_decomposition():
+    """The local search's constraint: inverse iteration about 1 from the previous
+    evaluation's eigenvectors gives the full decomposition's eigenvalue nearest 1, its
+    eigenvector and the gradient vector w."""
+    from smartbeam.robust._mu_lower import _eig_near_one
+
+    rng = np.random.default_rng(3)
+    M = rng.standard_normal((8, 8)) + 1j * rng.standard_normal((8, 8))
+    D = np.diag(rng.standard_normal(8) * 0.3)
+    lam0, w0, x0, vecs = _eig_near_one(M, D)                 # full decomposition
+    D2 = D + 1e-3 * np.diag(rng.standard_normal(8))
+    lam1, w1, x1, _ = _eig_near_one(M, D2)
+    lam2, w2, x2, _ = _eig_near_one(M, D2, start=vecs)       # inverse iteration
+    assert abs(lam2 - lam1) <= 1e-12 * abs(lam1)
+    all_l = np.linalg.eigvals(M @ D2)
+    assert abs(lam2 - all_l[np.argmin(abs(all_l - 1))]) <= 1e-10
+    ph = np.vdot(x1, x2) / abs(np.vdot(x1, x2))              # same eigenvector up to phase
+    assert np.allclose(x2, ph * x1, atol=1e-9)
+    assert np.allclose(np.vdot(w2, x2), np.vdot(w1, x1), atol=1e-9)  # w^* x invariant

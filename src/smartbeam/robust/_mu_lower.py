@@ -31,6 +31,7 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import minimize
 
+from ._mu_power import _eig_near_one as _inverse_iteration
 from ._mu_power import power_search, verify_perturbation
 from ._svd import svd
 from .blocks import ComplexFull, RealRepeated, Structure
@@ -110,19 +111,28 @@ class _Param:
         return g
 
 
-def _eig_near_one(M, delta):
-    """Eigenvalue of M delta nearest 1 with w = (y^* M / y^* x)^* and x (d lam = w^* dD x)."""
-    lam, Y, X = sla.eig(M @ delta, left=True, right=True)
-    i = int(np.argmin(np.abs(lam - 1.0)))
-    x, y = X[:, i], Y[:, i]
+def _eig_near_one(M, delta, start=None):
+    """Eigenvalue of M delta nearest 1 with w = (y^* M / y^* x)^* and x (d lam = w^* dD x),
+    and (x, y) for the next call. From ``start`` = (x, y) of a nearby Delta (the previous
+    evaluation of a local search) by two-sided inverse iteration about 1 (one LU instead of a
+    full eigendecomposition with both eigenvector sets); the full decomposition if that does
+    not settle within 12 steps."""
+    A = M @ delta
+    ev = None if start is None else _inverse_iteration(A, *start, iters=12, strict=True)
+    if ev is not None:
+        lam, x, y = ev
+    else:
+        lams, Y, X = sla.eig(A, left=True, right=True)
+        i = int(np.argmin(np.abs(lams - 1.0)))
+        lam, x, y = lams[i], X[:, i], Y[:, i]
     w = (M.conj().T @ y) / np.conj(np.vdot(y, x))
-    return lam[i], w, x
+    return lam, w, x, (x, y)
 
 
 class _Problem:
     def __init__(self, M, s: Structure):
         self.M, self.s, self.par = M, s, _Param(s)
-        self._key, self._val = None, None
+        self._key, self._val, self._vecs = None, None, None
         # real M and real structure: real eigenvalues persist on open sets, the Im(lambda) = 0
         # constraint is degenerate there and is dropped (realness is checked on the result)
         self.real = not s.has_complex and not np.any(M.imag)
@@ -131,7 +141,7 @@ class _Problem:
         key = z.tobytes()
         if key != self._key:
             p = z[1:]
-            lam, w, x = _eig_near_one(self.M, self.par.delta(p))
+            lam, w, x, self._vecs = _eig_near_one(self.M, self.par.delta(p), self._vecs)
             self._key, self._val = key, (lam, self.par.dlam(w, x, p))
         return self._val
 
@@ -189,7 +199,7 @@ class _Problem:
 def _polish(prob: _Problem, p: np.ndarray, iters: int = 8):
     """Newton steps on Im(lambda) = 0, then rescale Delta by the real 1/lambda."""
     for _ in range(iters):
-        lam, w, x = _eig_near_one(prob.M, prob.par.delta(p))
+        lam, w, x, _ = _eig_near_one(prob.M, prob.par.delta(p))
         if abs(lam.imag) <= 1e-15 * max(abs(lam), 1e-300):
             break
         g = prob.par.dlam(w, x, p).imag
@@ -197,7 +207,7 @@ def _polish(prob: _Problem, p: np.ndarray, iters: int = 8):
         if gg == 0:
             break
         p = p - lam.imag * g / gg
-    lam, _, _ = _eig_near_one(prob.M, prob.par.delta(p))
+    lam, _, _, _ = _eig_near_one(prob.M, prob.par.delta(p))
     if lam.real == 0:
         return None
     return prob.par.delta(p) / lam.real

@@ -136,9 +136,10 @@ class _Blocks:
         return parts
 
 
-def _eig_near_one(A, x, y, iters: int = 8):
+def _eig_near_one(A, x, y, iters: int = 8, strict: bool = False):
     """Eigenvalue of A nearest 1 by two-sided inverse iteration from (x, y), stopped when the
-    Rayleigh quotient y^* A x / y^* x settles to 1e-15 (at least 2 steps); (lam, x, y)."""
+    Rayleigh quotient y^* A x / y^* x settles to 1e-15 (at least 2 steps); (lam, x, y).
+    ``strict``: None unless it settled within ``iters`` steps."""
     n = A.shape[0]
     try:
         with warnings.catch_warnings():
@@ -161,7 +162,7 @@ def _eig_near_one(A, x, y, iters: int = 8):
         if j >= 1 and abs(new - lam) <= 1e-15 * abs(new):
             return new, x, y
         lam = new
-    return lam, x, y
+    return None if strict else (lam, x, y)
 
 
 def _refine(M, B: _Blocks, Qr, Qc, lam, a, w, iters: int = 12):
