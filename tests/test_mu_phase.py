@@ -42,3 +42,17 @@ def test_daemonic_processes_run_in_order():
     assert q.get(timeout=60) == 1
     p.join(timeout=60)
     assert default_workers(1) == 1
+
+
+def test_dask_workers_without_a_nanny_run_in_order():
+    """A Dask worker that is not daemonic (thread-based cluster, ``--no-nanny``) must not
+    start a process pool per point: the sweep already runs a point per worker thread."""
+    distributed = __import__("pytest").importorskip("distributed")
+    from smartbeam._cores import usable_cores
+
+    if usable_cores() > 1:
+        assert default_workers(4) > 1          # outside a worker the analyses use the cores
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=1, processes=False,
+                                  dashboard_address=None) as cluster, \
+            distributed.Client(cluster) as client:
+        assert client.submit(default_workers, 4).result(timeout=60) == 1

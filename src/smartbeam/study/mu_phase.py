@@ -13,6 +13,7 @@ in order in the calling process.
 from __future__ import annotations
 
 import multiprocessing as mp
+import sys
 from concurrent.futures import ProcessPoolExecutor
 
 from .._cores import one_blas_thread, usable_cores
@@ -22,11 +23,23 @@ __all__ = ["mu_analyses", "default_workers"]
 
 
 def default_workers(n_tasks: int) -> int:
-    """Worker processes for ``n_tasks`` analyses: 1 in a daemonic process, else up to the
-    usable cores."""
-    if n_tasks <= 1 or mp.current_process().daemon:
+    """Worker processes for ``n_tasks`` analyses: 1 in a daemonic process or a Dask worker
+    (a sweep already uses the cores: one point per worker thread), else up to the usable
+    cores."""
+    if n_tasks <= 1 or mp.current_process().daemon or _in_dask_worker():
         return 1
     return max(1, min(n_tasks, usable_cores()))
+
+
+def _in_dask_worker() -> bool:
+    """Whether this runs in a Dask worker (also one without a nanny, which is not daemonic)."""
+    if "distributed" not in sys.modules:
+        return False
+    try:
+        sys.modules["distributed"].get_worker()
+    except (ValueError, AttributeError):
+        return False
+    return True
 
 
 def _robust_stability(up, K, analysis):
