@@ -292,3 +292,18 @@ def test_paper_beam_25_elements_few_gamma_steps_and_bracket_holds(tmp_path):
     # the same design from the controller-free level test: a fixed gamma just above hi
     r2 = sb.hinfsyn(P, gamma=hi * (1 + 1e-4))
     assert r2.achieved <= hi * (1 + 1e-4) ** 2
+
+
+def test_riccati_balancing_falls_back_when_scale_factors_overflow(monkeypatch):
+    """gebal's scale factors can overflow (scipy warns "invalid value encountered in cast",
+    seen once under hypothesis); the Riccati solver then uses the unbalanced Hamiltonian."""
+    from smartbeam.synthesis import riccati
+
+    def overflowing(H, permute=False, separate=True):
+        n = H.shape[0]
+        return np.full_like(H, np.nan), (np.full(n, np.inf), np.arange(n))
+
+    monkeypatch.setattr(riccati.sla, "matrix_balance", overflowing)
+    sol = riccati.solve_hamiltonian_are(np.array([[1.0]]), np.array([[-1.0]]),
+                                        np.array([[3.0]]))
+    assert sol.ok and abs(sol.X[0, 0] - 3.0) < 1e-12

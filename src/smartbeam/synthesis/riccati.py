@@ -51,8 +51,14 @@ class RiccatiSolution:
 
 
 def _balance(H):
-    """Diagonal balancing H_b = S^{-1} H S; returns (H_b, s) with S = diag(s)."""
-    Hb, (s, _perm) = sla.matrix_balance(H, permute=False, separate=True)
+    """Diagonal balancing H_b = S^{-1} H S; returns (H_b, s) with S = diag(s).
+
+    LAPACK gebal's scale factors can overflow on extremely badly scaled matrices (scipy then
+    warns "invalid value encountered in cast"); the unbalanced H is used in that case."""
+    with np.errstate(invalid="ignore", over="ignore"):
+        Hb, (s, _perm) = sla.matrix_balance(H, permute=False, separate=True)
+    if not (np.all(np.isfinite(s)) and np.all(s > 0) and np.all(np.isfinite(Hb))):
+        return H, np.ones(H.shape[0])
     return Hb, s
 
 
