@@ -123,3 +123,26 @@ def test_paper_structure_not_above_ab13md(paper_rp_matrices):
         assert diag.upper <= ref * (1 + 1e-4)
     full = sb.mussv(mats[9], blocks, lower=False)
     assert full.upper <= 0.99 * slycot.ab13md(mats[9], nb, it)[0]
+
+
+@pytest.mark.parametrize("n, blocks, nblock, itype", [
+    (3, [[1, 1]] * 3, [1, 1, 1], [2, 2, 2]),
+    (3, [[-1, 0], [-1, 0], [1, 0]], [1, 1, 1], [1, 1, 2]),
+    (4, [[-1, 0], [-1, 0], [2, 2]], [1, 1, 2], [1, 1, 2]),
+])
+def test_small_matrices_reach_ab13md(n, blocks, nblock, itype):
+    """A level whose barrier point still had s > 0 used to end at the first centering (its gap
+    below 10 |s|) and the iteration stalled up to 0.64 % above AB13MD (found by a review:
+    three complex scalars, seed 14: 4.54504 vs 4.53183). Now: at most the optimizer's
+    tolerance above AB13MD, unless already within rtol of the lower bound."""
+    slycot = pytest.importorskip("slycot")
+    for seed in range(12):
+        rng = np.random.default_rng(seed + 7 * n)
+        M = crandn(rng, n, n)
+        b = sb.mussv(M, blocks)
+        ref = slycot.ab13md(M, np.array(nblock), np.array(itype))[0]
+        assert b.upper <= ref * (1 + 2e-4) or b.upper <= b.lower * (1 + 1e-3) * (1 + 1e-9)
+    M = crandn(np.random.default_rng(14), 3, 3)
+    if n == 3 and blocks == [[1, 1]] * 3:
+        b = sb.mussv(M, blocks, rtol=1e-8)
+        assert b.upper <= slycot.ab13md(M, np.array(nblock), np.array(itype))[0] * (1 + 1e-6)

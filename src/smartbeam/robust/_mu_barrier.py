@@ -190,8 +190,9 @@ def _sandwich(LT, H, RT):
     return np.real(np.asarray(LT @ (RT @ H.T).T))
 
 
-def center(bar: Barrier, z, tau, val, fac, budget, dec_tol=1e-2):
-    """Damped Newton on phi(., tau) from a strictly feasible z."""
+def center(bar: Barrier, z, tau, val, fac, budget, dec_tol=1e-2, s_stop=-np.inf):
+    """Damped Newton on phi(., tau) from a strictly feasible z; also stops once
+    s = z[-1] < ``s_stop``."""
     used = 0
     a_last = 1.0
     while used < budget:
@@ -208,6 +209,6 @@ def center(bar: Barrier, z, tau, val, fac, budget, dec_tol=1e-2):
         else:
             break
         z, val, fac, a_last = z + a * dz, v2, f2, a
-        if dec < dec_tol:
+        if dec < dec_tol or z[-1] < s_stop:
             break
     return z, val, fac, used

@@ -112,19 +112,24 @@ def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget):
     a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])     # tr(D_k^-1 D(x)) = a @ x
     bar = Barrier(par, M, Dk, b, R2, a)
     deg = 2 * par.N + 1
-    g = min(max(gap, 1e-3 * tol * abs(b)), S0 * abs(b)) + 1e-300
+    scale = max(abs(b), abs(lam), 1e-300)     # b may be a target far below lam (or ~0)
+    g = min(max(gap, 1e-3 * tol * scale), S0 * scale)
     z = np.concatenate([x, [lam - b + g]])     # lambda_max(A - b D, D_k) = lam - b at x
     tau = deg / g
     val, fac = bar.value(z, tau)
     used, infeasible = 0, False
+    # S > 0 means A(x) < b D(x) + s D_k, and D_k >= D(x) / N under tr(D_k^-1 D(x)) = N: so
+    # s < -N |b| proves lambda_max(A(x), D(x)) < 0, a zero bound (psi can be unbounded below
+    # then, as G grows, and the centering would crawl towards the |g| bound)
+    s_zero = -par.N * abs(b) - 1e-300
     while fac is not None and used < budget:
-        z, val, fac, k = center(bar, z, tau, val, fac, budget - used, DEC)
+        z, val, fac, k = center(bar, z, tau, val, fac, budget - used, DEC, s_zero)
         used += k
         g, s = deg / tau, z[-1]
         if s - g > 0:
             infeasible = True            # psi(b) > 0 (duality): b is below the optimum
             break
-        if (b == target2 and s < 0) or g < 0.3 * tol * abs(b) or g < ACC * abs(s):
+        if s < 0 and (b == target2 or g < ACC * -s or s < s_zero) or g < 0.3 * tol * scale:
             break
         tau *= MU
         val, fac = bar.value(z, tau)
@@ -154,14 +159,17 @@ def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
     b = target2 if 0 < target2 < lam else lam
     gap = S0 * abs(b)
     for _ in range(outer):
-        if best_lam < target2 or used >= max_newton or time.monotonic() > deadline:
-            break
+        if best_lam < max(target2, 0.0) or used >= max_newton or time.monotonic() > deadline:
+            break                 # lambda < 0: the LMI holds at beta = 0, the bound is 0
         prev = best_lam
         z, fac, tau, Dk, infeasible, k = _level(par, M, best_x, prev, b, gap, R2, tol,
                                                 target2, max_newton - used)
         used += k
-        if fac is None:
-            break
+        if fac is None:           # the barrier could not start (a target level ~0): go on
+            if b == prev:         # from the achieved value, else stop
+                break
+            b = prev
+            continue
         y, s = z[:-1], z[-1]
         gap = max((2 * N + 1) / tau, GAPF * abs(s))
         D, G = par.mats(y)
