@@ -227,3 +227,25 @@ def test_properties_invariance_under_structure_symmetries(seed):
         bn = sb.mussv(N, blocks)
         assert_certified(N, bn)
         assert bn.lower <= b.upper * (1 + 1e-6) and b.lower <= bn.upper * (1 + 1e-6)
+
+
+@pytest.mark.parametrize("call", [
+    lambda M: sb.RealRepeated(None),
+    lambda M: sb.RealRepeated(float("nan")),
+    lambda M: sb.ComplexRepeated(float("inf")),
+    lambda M: sb.mussv(M, [[np.nan, 0], [1, 0]]),
+    lambda M: sb.mussv(M, None),
+    lambda M: sb.mussv(M, "abc"),
+    lambda M: sb.mussv(M, np.zeros((0, 2))),
+    lambda M: sb.mussv(M, [[-2, 0], [1, 0]], seed=-1),
+    lambda M: sb.mussv(M, [[-2, 0], [1, 0]], rtol=-1.0),
+    lambda M: sb.mussv(M, [[-2, 0], [1, 0]], max_time=float("nan")),
+    lambda M: sb.mussv(M, [[-2, 0], [1, 0]], warm_start="hello"),
+    lambda M: sb.mussv(M, [[-2, 0], [1, 0]], warm_start=sb.mussv(M, [[2, 0], [1, 0]])),
+])
+def test_bad_inputs_name_the_field(call):
+    """Found by a review: these gave numpy/builtin tracebacks, or (warm starts of another
+    structure, a string) silently looser bounds."""
+    M = crandn(np.random.default_rng(0), 3, 3)
+    with pytest.raises(ConfigError):
+        call(M)

@@ -158,8 +158,12 @@ def test_random_mimo_matches_slycot(sys):
 @given(stable_systems())
 def test_random_mimo_norm_is_attained_and_bounds_a_dense_grid(sys):
     n, w = sb.hinfnorm(sys, rtol=1e-8)
-    # the returned norm is attained at the returned frequency ...
-    assert_allclose(grid_peak(sys, [w]), n, rtol=1e-9)  # (summation order differs)
+    # the returned norm is attained at the returned frequency, to what two evaluations of
+    # G(jw) can agree on: summation order differs, so ~cond(jwI - A) eps (hypothesis found
+    # a system with cond ~1e8 where they differ by 3.5e-8)
+    A = sys[0]
+    cond = np.linalg.cond(1j * w * np.eye(A.shape[0]) - A) if np.isfinite(w) else 1.0
+    assert_allclose(grid_peak(sys, [w]), n, rtol=max(1e-9, 10 * cond * np.finfo(float).eps))
     # ... and no frequency of a dense grid exceeds it
     assert grid_peak(sys, np.concatenate([[0.0], np.logspace(-3, 3, 2000)])) <= n * (1 + 1e-8)
 

@@ -191,3 +191,12 @@ def test_sampling_agrees_with_robstab_on_the_paper_beam():
     # within the stated box (margin > 0.7 here, so the box of half-width 1 is not safe)
     s1 = sb.sample_robustness(up, K, n=100, seed=4)
     assert s1.n_unstable == int((~s1.stable).sum()) and s1.box == 1.0
+    # the margin as a number or a (lower, upper) pair gives the same cross-check
+    for given in (m.margin[0], m.margin):
+        s2 = sb.sample_robustness(up, K, n=100, seed=4, margin=given)
+        assert s2.margin_violations == int(np.sum(~s1.stable & (np.abs(s1.deltas).max(
+            axis=1) < m.margin[0])))
+    with pytest.raises(ConfigError, match="margin"):
+        sb.sample_robustness(up, K, n=16, margin=-1.0)
+    with pytest.raises(ConfigError, match="nothing to sample"):
+        sb.sample_robustness(sb.uncertain_plant(model, sb.ParametricUncertainty()), K, n=16)

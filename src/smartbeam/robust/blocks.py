@@ -29,7 +29,11 @@ __all__ = ["RealRepeated", "ComplexRepeated", "ComplexFull", "Structure", "as_st
 
 
 def _check_size(name: str, value) -> int:
-    if isinstance(value, bool) or int(value) != value or int(value) < 1:
+    try:
+        ok = not isinstance(value, bool) and int(value) == value and int(value) >= 1
+    except (TypeError, ValueError, OverflowError):
+        ok = False
+    if not ok:
         raise ConfigError(name, value, "must be a positive integer")
     return int(value)
 
@@ -100,15 +104,17 @@ Block = RealRepeated | ComplexRepeated | ComplexFull
 
 
 def _block_from_row(row, i: int) -> Block:
+    given = np.asarray(row).tolist()
     r, c = (float(x) for x in row)
-    if r != int(r) or c != int(c) or r == 0 or c < 0:
-        raise ConfigError(f"blocks[{i}]", list(row), "a MATLAB BlockStructure row must be "
+    if not (np.isfinite(r) and np.isfinite(c)) or r != int(r) or c != int(c) or r == 0 \
+            or c < 0:
+        raise ConfigError(f"blocks[{i}]", given, "a MATLAB BlockStructure row must be "
                           "[-n 0] (real repeated), [n 0] (complex repeated) or [r c] (full)")
     r, c = int(r), int(c)
     if c == 0:
         return RealRepeated(-r) if r < 0 else ComplexRepeated(r)
     if r < 0:
-        raise ConfigError(f"blocks[{i}]", list(row), "a full block [r c] needs r > 0")
+        raise ConfigError(f"blocks[{i}]", given, "a full block [r c] needs r > 0")
     return ComplexFull(r, c)
 
 
@@ -217,6 +223,12 @@ def as_structure(blocks) -> Structure:
         return blocks
     if isinstance(blocks, RealRepeated | ComplexRepeated | ComplexFull):
         blocks = [blocks]
+    if blocks is None or isinstance(blocks, str | bytes) or not (
+            isinstance(blocks, Sequence | np.ndarray) or hasattr(blocks, "__iter__")):
+        raise ConfigError("blocks", blocks, "expected a list of RealRepeated, ComplexRepeated "
+                          "and ComplexFull blocks or a MATLAB BlockStructure (k x 2) array")
+    if isinstance(blocks, np.ndarray) and blocks.ndim == 2 and blocks.shape[0] == 0:
+        raise ConfigError("blocks", blocks.tolist(), "the structure needs at least one block")
     if isinstance(blocks, np.ndarray) or (
             isinstance(blocks, Sequence) and len(blocks) > 0
             and all(isinstance(r, Sequence | np.ndarray) for r in blocks)):

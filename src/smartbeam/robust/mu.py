@@ -18,7 +18,8 @@ import scipy.linalg as sla
 
 from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
-from ._mu_upper import UpperState, scalings_matrices, upper_bound
+from ._mu_scalings import full_size
+from ._mu_upper import FULL_MAX_PARAMS, UpperState, scalings_matrices, upper_bound
 from ._square import square_form
 from ._svd import norm2
 from .blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure, as_structure
@@ -93,6 +94,7 @@ class MuBounds:
 
     @property
     def bounds(self) -> tuple[float, float]:
+        """``(lower, upper)`` (MATLAB's ``mussv`` returns ``[upper lower]``)."""
         return (self.lower, self.upper)
 
 
@@ -178,7 +180,10 @@ def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
         or ``lower = 0`` (no perturbation) are returned.
     warm_start : MuBounds, optional
         A result for the same structure at a nearby matrix (e.g. the previous frequency);
-        its scalings and perturbation seed the searches.
+        its scalings and perturbation seed the searches. With a warm start only the diagonal
+        D-G scalings are optimized (plus the warm start's own scalings, if they certify a
+        smaller bound): the full Hermitian stage on repeated blocks, which can be markedly
+        tighter and slower, runs only without ``warm_start``.
     rtol : float
         The upper-bound optimization stops once ``upper <= lower * (1 + rtol)``.
     max_time : float
@@ -196,10 +201,11 @@ def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     Upper bound: the D-G scalings of the mixed-mu bound (Fan, Tits & Doyle), the largest
     generalized eigenvalue minimized by a Dinkelbach iteration over barrier-method levels;
     diagonal scalings first, then (without ``warm_start``) full Hermitian D and G on
-    repeated blocks. Single blocks use the closed forms (sigma_max, spectral radius, largest
-    real eigenvalue). Lower bound: a power iteration for mixed structures, then a
-    constrained search for the smallest structured Delta with an eigenvalue of
-    :math:`M\Delta` at 1. See ``docs/mu.md``.
+    repeated blocks when they have at most 1,500 parameters (``method`` says when they were
+    skipped; e.g. three RealRepeated(18) blocks need 1,945). Single blocks use the closed
+    forms (sigma_max, spectral radius, largest real eigenvalue). Lower bound: a power
+    iteration for mixed structures, then a constrained search for the smallest structured
+    Delta with an eigenvalue of :math:`M\Delta` at 1. See ``docs/mu.md``.
 
     Examples
     --------
@@ -237,6 +243,7 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     """
     s = as_structure(blocks)
     M = s.check_matrix(M)
+    _check_options(s, warm_start, rtol, max_time, seed)
     m, n = M.shape
     smax = norm2(M)
     triv = _trivial(m, n, (n, m))
@@ -272,6 +279,11 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
                 beta, sc = b, cand
                 method = ("D-G scaling" if s.has_real else "D scaling") + (
                     " (full blocks)" if state.full else " (diagonal)")
+                if full and not state.full and full_size(sq) > FULL_MAX_PARAMS and any(
+                        k > 1 and kind != "f" for kind, k in zip(sq.kinds, sq.sizes,
+                                                                 strict=True)):
+                    method += (f"; full Hermitian scalings skipped ({full_size(sq)} "
+                               f"parameters > {FULL_MAX_PARAMS})")
     if sc is triv:
         beta = smax * _INFLATE
     beta = max(beta, lo)
@@ -279,6 +291,26 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     dn = None if delta is None else delta * smax
     return MuBounds(float(beta), float(lo), _ro(delta), sc, s, smax, resid, method,
                     (state, dn))
+
+
+def _check_options(s: Structure, warm_start, rtol, max_time, seed):
+    """ConfigError for options that would silently give a looser or meaningless result."""
+    from ..errors import ConfigError
+
+    if warm_start is not None:
+        if not isinstance(warm_start, MuBounds):
+            raise ConfigError("warm_start", type(warm_start).__name__,
+                              "must be a MuBounds returned by mussv (or None)")
+        if warm_start.structure.to_matlab().tolist() != s.to_matlab().tolist():
+            raise ConfigError("warm_start", warm_start.structure.to_matlab().tolist(),
+                              f"was computed for a different block structure than "
+                              f"{s.to_matlab().tolist()}")
+    for name, v in (("rtol", rtol), ("max_time", max_time)):
+        if isinstance(v, bool) or not isinstance(v, int | float | np.floating) \
+                or not np.isfinite(v) or v <= 0:
+            raise ConfigError(name, v, "must be a positive finite number")
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ConfigError("seed", seed, "must be a non-negative integer")
 
 
 def recertify(M, s: Structure, bounds: MuBounds) -> MuBounds | None:

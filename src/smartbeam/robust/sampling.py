@@ -77,6 +77,24 @@ class SampledRobustness:
     elapsed: float
 
 
+def _margin_lower(margin):
+    """Certified lower stability margin from a StabilityMargin, a (lower, upper) pair or a
+    number; None without one."""
+    if margin is None:
+        return None
+    val = margin.margin[0] if hasattr(margin, "margin") else margin
+    if isinstance(val, tuple | list | np.ndarray) and len(val) == 2:
+        val = val[0]
+    try:
+        lo = float(val)
+    except (TypeError, ValueError):
+        lo = np.nan
+    if not (np.isfinite(lo) and lo >= 0):
+        raise ConfigError("margin", margin, "must be a robstab result, a (lower, upper) pair "
+                          "or a non-negative number (the certified margin)")
+    return lo
+
+
 def _samples(up: UncertainPlant, n: int, rng, box: float) -> np.ndarray:
     idx = [CHANNELS.index(c) for c in up.channels]
     k = len(idx)
@@ -141,8 +159,9 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
     box : float
         Half-width of the sampled box in units of the uncertainty (1 = the stated
         percentages; 2 = twice them, to probe beyond the box).
-    margin : StabilityMargin, optional
-        A :func:`~smartbeam.robstab` result to cross-check (see ``margin_violations``).
+    margin : StabilityMargin, (lower, upper) or float, optional
+        A :func:`~smartbeam.robstab` result (or its certified lower margin) to cross-check
+        (see ``margin_violations``).
     weight : SISO LTI, number or callable, optional
         :math:`w_p(s)` as for :func:`~smartbeam.robust_performance`; performance is then the
         weighted sensitivity, else the closed-loop ``w -> z`` gain.
@@ -174,6 +193,10 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
         raise ConfigError("n", n, "must be a positive integer")
     if not (np.isfinite(box) and box > 0):
         raise ConfigError("box", box, "must be > 0 (units of the uncertainty box)")
+    if not up.channels:
+        raise ConfigError("uncertain_plant", "mass = damping = stiffness = 0",
+                          "has no uncertain parameter: there is nothing to sample")
+    margin_lo = _margin_lower(margin)
     k = controller_arrays(controller, up.ny, up.nu)
     K = (k.A, k.B, k.C, k.D)
     deltas = _samples(up, int(n), np.random.default_rng(seed), float(box))
@@ -209,8 +232,8 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
         worst_p = {"deltas": None, "performance": np.inf}
     unstable_size = float(size[~stable].min()) if (~stable).any() else np.inf
     viol = cons = None
-    if margin is not None:
-        viol = int(np.sum(~stable & (size < margin.margin[0])))
+    if margin_lo is not None:
+        viol = int(np.sum(~stable & (size < margin_lo)))
         cons = viol == 0
     for a in (deltas, maxre, stable, perf):
         a.setflags(write=False)
