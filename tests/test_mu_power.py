@@ -165,7 +165,11 @@ def test_lower_below_mussv_upper(blocks, seed, real_m):
     M = rng.standard_normal(s.m_shape) + (0 if real_m else 1j * rng.standard_normal(s.m_shape))
     lo, d = power_lower(M, s, seed=seed, max_time=0.5)
     up = sb.mussv(M, blocks, lower=False).upper
-    assert lo <= up * (1 + 1e-9)
+    # a perturbation counts as verified when sigma_min(I - M Delta) <= 1e-8 (1 + |M| |Delta|),
+    # so its 1/|Delta| may exceed the exact mu by that much (hypothesis found 8e-9 on a real
+    # 2 x 2 with one repeated real scalar, where the upper bound is the exact closed form)
+    slack = 0.0 if d is None else 1e-8 * (1 + np.linalg.norm(M, 2) * np.linalg.norm(d, 2))
+    assert lo <= up * (1 + 1e-9 + slack)
     if d is None:
         assert lo == 0.0
     else:

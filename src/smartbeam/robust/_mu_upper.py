@@ -131,6 +131,10 @@ def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget):
             break
         if s < 0 and (b == target2 or g < ACC * -s or s < s_zero) or g < 0.3 * tol * scale:
             break
+        if b == target2 and g < ACC * s:
+            break     # the target is (likely) below the optimum: descend from the value
+            # reached instead of spending the budget on certifying that (a Dinkelbach level,
+            # b = an achieved value, has psi(b) <= 0 and goes on until s < 0)
         tau *= MU
         val, fac = bar.value(z, tau)
     return z, fac, tau, Dk, infeasible, used
