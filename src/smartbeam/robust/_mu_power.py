@@ -81,29 +81,18 @@ class _Blocks:
                     out[i] = float(np.clip(out[i] + np.vdot(zi, ai).real / den, -1.0, 1.0))
         return out
 
-    def q_times(self, parts, a):
-        """b = Q a."""
-        b = np.empty(self.s.delta_shape[0], dtype=complex)
+    def apply(self, parts, x, adjoint: bool = False):
+        """b = Q x, or w = Q^* x with ``adjoint`` (full blocks are rank one u v^*)."""
+        out_rows, in_rows = (self.cs, self.rs) if adjoint else (self.rs, self.cs)
+        out = np.empty(self.s.delta_shape[1 if adjoint else 0], dtype=complex)
         for i, k in enumerate(self.kinds):
-            ai = a[self.cs[i]]
+            xi = x[in_rows[i]]
             if k == "f":
-                u, v = parts[i]
-                b[self.rs[i]] = u * np.vdot(v, ai)
+                u, v = parts[i][::-1] if adjoint else parts[i]
+                out[out_rows[i]] = u * np.vdot(v, xi)
             else:
-                b[self.rs[i]] = parts[i] * ai
-        return b
-
-    def qh_times(self, parts, z):
-        """w = Q^* z."""
-        w = np.empty(self.s.delta_shape[1], dtype=complex)
-        for i, k in enumerate(self.kinds):
-            zi = z[self.rs[i]]
-            if k == "f":
-                u, v = parts[i]
-                w[self.cs[i]] = v * np.vdot(u, zi)
-            else:
-                w[self.cs[i]] = np.conj(parts[i]) * zi
-        return w
+                out[out_rows[i]] = (np.conj(parts[i]) if adjoint else parts[i]) * xi
+        return out
 
     def matrices(self, parts):
         """(Q_real, Q_complex): the real-block and the complex-block parts of Q."""
@@ -210,13 +199,13 @@ def _iterate(M, B: _Blocks, parts, a, z, n_iter: int, deadline: float, tol: floa
     k, done, prev, calm = 0, False, (0.0, 0.0), 0
     for k in range(1, n_iter + 1):  # noqa: B007 (k is returned)
         parts = B.align(parts, a, z, step=True)
-        an = M @ B.q_times(parts, a)
+        an = M @ B.apply(parts, a)
         na = np.linalg.norm(an)
         if na <= _TINY:
             break
         an /= na
         parts = B.align(parts, an, z, step=False)
-        zn = Mh @ B.qh_times(parts, z)
+        zn = Mh @ B.apply(parts, z, adjoint=True)
         nz = np.linalg.norm(zn)
         if nz <= _TINY:
             break
