@@ -102,9 +102,10 @@ class Barrier:
         K[:pD, p] = K[p, :pD] = (t * dQ - dk @ aX2) @ P
         if par.pG:
             Qg = par.Gdiag
-            Xs = X.conj().T
-            WX = W * X.conj()
-            HGG = 2.0 * np.real(Y * W.conj() - Xs * X.conj())
+            Xc = X.conj()
+            Xs = Xc.T
+            WX = W * Xc
+            HGG = 2.0 * np.real(Y * W.conj() - Xs * Xc)
             HDG = 2.0 * np.imag(t * WX - Xs * Y.conj())
             xg = z[pD:-1]
             den = self.R2 - q

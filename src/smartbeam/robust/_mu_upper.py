@@ -131,10 +131,11 @@ def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget):
             break
         if s < 0 and (b == target2 or g < ACC * -s or s < s_zero) or g < 0.3 * tol * scale:
             break
+        # a target level with s > 0 (the target is likely below the optimum) descends from
+        # the value reached instead of spending the budget on certifying that; a Dinkelbach
+        # level (b achieved, psi(b) <= 0) goes on until s < 0
         if b == target2 and g < ACC * s:
-            break     # the target is (likely) below the optimum: descend from the value
-            # reached instead of spending the budget on certifying that (a Dinkelbach level,
-            # b = an achieved value, has psi(b) <= 0 and goes on until s < 0)
+            break
         tau *= MU
         val, fac = bar.value(z, tau)
     return z, fac, tau, Dk, infeasible, used
@@ -151,7 +152,8 @@ def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
     level may be ``target2`` itself (a feasibility test; s - gap > 0 there certifies that
     the target is below the optimum). Each level's first barrier gap is a fraction of the
     previous level's progress |s|, so it starts near its central path. Stops when |s| + gap
-    is below ``tol`` b times the slope of psi, or when a level no longer improves.
+    is below ``tol`` b times the slope of psi, when a level no longer improves, or once
+    lambda < 0 (the LMI then holds at beta = 0).
     """
     N = par.N
     x = normalize(par, x0)
@@ -203,6 +205,17 @@ def _cornered(par: Param, st: UpperState, floor: float = 1e-6) -> bool:
     return bool(d.min() < floor * d.mean())
 
 
+def _repeated(sq: Square) -> bool:
+    return any(k > 1 and kind != "f" for kind, k in zip(sq.kinds, sq.sizes, strict=True))
+
+
+def full_skipped(sq: Square) -> int:
+    """Parameters of the full Hermitian scalings when the structure has repeated blocks but
+    exceeds ``FULL_MAX_PARAMS`` (so only diagonal scalings are optimized), else 0."""
+    n = full_size(sq)
+    return n if _repeated(sq) and n > FULL_MAX_PARAMS else 0
+
+
 def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
                 full: bool = False, max_time: float = 60.0, target: float = 0.0,
                 tol: float = 1e-4, max_newton: int = 300) -> UpperState:
@@ -216,19 +229,23 @@ def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
     """
     deadline = time.monotonic() + max_time
     t2 = target**2 if target > 0 else -np.inf
-    has_rep = any(k > 1 and kind != "f" for kind, k in zip(sq.kinds, sq.sizes, strict=True))
-    full = full and full_size(sq) <= FULL_MAX_PARAMS
+    full = full and _repeated(sq) and full_size(sq) <= FULL_MAX_PARAMS
     pd = param_for(sq.kinds, sq.sizes, False)
 
     def lam_of(st):
         par = param_for(sq.kinds, sq.sizes, True) if st.full else pd
         return lam_max(st.scaled(Msq), *par.mats(st.x))
 
+    def diagonal_from(st):
+        lam, x, k = gevp(pd, st.scaled(Msq), st.x, target2=t2, tol=tol,
+                         max_newton=max_newton, deadline=deadline)
+        return UpperState(False, x, lam, k, t=st.t)
+
     used = 0
     if warm is not None:
         warm = UpperState(warm.full, warm.x, t=warm.t)
         warm.lam = lam_of(warm)
-    if warm is not None and warm.full and full and has_rep:
+    if warm is not None and warm.full and full:
         best = warm
     else:
         cold = initial_state(sq, Msq)
@@ -237,18 +254,15 @@ def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
         if warm is not None and not warm.full and warm.lam < cold.lam \
                 and not _cornered(pd, warm):
             start = warm
-        lam, x, used = gevp(pd, start.scaled(Msq), start.x, target2=t2, tol=tol,
-                            max_newton=max_newton, deadline=deadline)
-        best = UpperState(False, x, lam, used, t=start.t)
+        best = diagonal_from(start)
+        used = best.newton
         if start is not cold and best.lam >= t2 and _cornered(pd, best):
-            lam, x, k = gevp(pd, cold.scaled(Msq), cold.x, target2=t2, tol=tol,
-                             max_newton=max_newton, deadline=deadline)
-            used += k
-            if lam < best.lam:
-                best = UpperState(False, x, lam, used, t=cold.t)
+            again = diagonal_from(cold)
+            used += again.newton
+            best = again if again.lam < best.lam else best
         if warm is not None and warm.full and warm.lam < best.lam:
             best = warm
-    if full and has_rep and best.lam >= t2 and time.monotonic() < deadline:
+    if full and best.lam >= t2 and time.monotonic() < deadline:
         fs = to_full(sq, best)
         lam, x, k = gevp(param_for(sq.kinds, sq.sizes, True), fs.scaled(Msq), fs.x,
                          target2=t2, tol=tol,

@@ -13,11 +13,15 @@ import scipy.linalg as sla
 __all__ = ["svd", "norm2"]
 
 
+def _gesvd(A, compute_uv):
+    return sla.svd(A, compute_uv=compute_uv, lapack_driver="gesvd", check_finite=False)
+
+
 def _one(A, compute_uv):
     try:
         return np.linalg.svd(A, compute_uv=compute_uv)
     except np.linalg.LinAlgError:
-        return sla.svd(A, compute_uv=compute_uv, lapack_driver="gesvd", check_finite=False)
+        return _gesvd(A, compute_uv)
 
 
 def svd(A, compute_uv: bool = True):
@@ -27,15 +31,13 @@ def svd(A, compute_uv: bool = True):
         return np.linalg.svd(A, compute_uv=compute_uv)
     except np.linalg.LinAlgError:
         if A.ndim == 2:
-            return _one(A, compute_uv)
-    flat = A.reshape(-1, *A.shape[-2:])
-    parts = [_one(a, compute_uv) for a in flat]
+            return _gesvd(A, compute_uv)
+    parts = [_one(a, compute_uv) for a in A.reshape(-1, *A.shape[-2:])]
+    lead = A.shape[:-2]
     if not compute_uv:
-        return np.stack(parts).reshape(*A.shape[:-2], -1)
-    U, s, Vh = (np.stack([p[i] for p in parts]) for i in range(3))
-    k = s.shape[-1]
-    return (U.reshape(*A.shape[:-2], *U.shape[-2:]), s.reshape(*A.shape[:-2], k),
-            Vh.reshape(*A.shape[:-2], *Vh.shape[-2:]))
+        return np.stack(parts).reshape(*lead, -1)
+    return tuple(np.stack([p[i] for p in parts]).reshape(*lead, *parts[0][i].shape)
+                 for i in range(3))
 
 
 def norm2(A) -> float:

@@ -18,8 +18,7 @@ import scipy.linalg as sla
 
 from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
-from ._mu_scalings import full_size
-from ._mu_upper import FULL_MAX_PARAMS, UpperState, scalings_matrices, upper_bound
+from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
 from ._square import square_form
 from ._svd import norm2
 from .blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure, as_structure
@@ -279,10 +278,8 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
                 beta, sc = b, cand
                 method = ("D-G scaling" if s.has_real else "D scaling") + (
                     " (full blocks)" if state.full else " (diagonal)")
-                if full and not state.full and full_size(sq) > FULL_MAX_PARAMS and any(
-                        k > 1 and kind != "f" for kind, k in zip(sq.kinds, sq.sizes,
-                                                                 strict=True)):
-                    method += (f"; full Hermitian scalings skipped ({full_size(sq)} "
+                if full and full_skipped(sq):
+                    method += (f"; full Hermitian scalings skipped ({full_skipped(sq)} "
                                f"parameters > {FULL_MAX_PARAMS})")
     if sc is triv:
         beta = smax * _INFLATE
