@@ -164,23 +164,9 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
-def _single_threaded_blas() -> None:
-    """One BLAS thread unless the user chose otherwise (only effective before numpy loads).
-
-    The study's matrices are small (tens to hundreds of rows), where BLAS threads cost more
-    than they gain, and the mu-analyses and sweeps use the cores with processes instead.
-    """
-    from ._cores import ONE_THREAD_ENV
-
-    if "numpy" in sys.modules:
-        return
-    for k, v in ONE_THREAD_ENV.items():
-        os.environ.setdefault(k, v)
-
 
 def main(argv=None) -> int:
     """Entry point of the ``smartbeam`` command."""
-    _single_threaded_blas()
     parser = _parser()
     args = parser.parse_args(argv)
     if args.command is None:

@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sps
 
+from .._threads import with_blas_threads
 from ..errors import ConfigError
 from .damping import damping_matrix
 from .elements import element_matrices
@@ -103,6 +104,7 @@ def _piezo_matrices(spec, x):
     return B, C
 
 
+@with_blas_threads
 def assemble(spec: SmartBeam) -> StructuralModel:
     """Finite-element model of ``spec``: free-DOF M, D, K and the piezo maps.
 

@@ -7,9 +7,12 @@ import scipy.linalg as sla
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
+from .._threads import with_blas_threads
+
 __all__ = ["generalized_eigh"]
 
 
+@with_blas_threads
 def generalized_eigh(K, M, n: int, vectors: bool = True):
     """The ``n`` smallest eigenvalues (ascending) and mass-normalized eigenvectors.
 

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..systems.lft import lft
 from ._loops import (
     DESIGN_MODEL_NOTE,
@@ -168,6 +169,7 @@ def _parameter_search(Md, up: UncertainPlant, rtol: float, max_time: float):
                              _state=(b._state[0], delta * b.sigma_max))
 
 
+@with_blas_threads
 def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: float = 1e-3,
             max_time: float = 600.0, refine: bool = True, full_curves: bool = False,
             verify: bool = True) -> StabilityMargin:

@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from .._threads import with_blas_threads
 from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
 from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
@@ -163,6 +164,7 @@ def _closed_form_lower(Mn, s: Structure):
     return mu, delta
 
 
+@with_blas_threads
 def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
           rtol: float = 1e-3, max_time: float = 60.0, seed: int = 0) -> MuBounds:
     r"""Upper and lower bounds on the structured singular value of a matrix.

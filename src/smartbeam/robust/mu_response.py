@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError
 from ..systems._ss import as_arrays
 from .blocks import as_structure
@@ -159,6 +160,7 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
     return res
 
 
+@with_blas_threads
 def mu_response(sys, blocks, omega=None, *, lower: bool = True, refine: bool = True,
                 max_time: float = 600.0, rtol: float = 1e-3, floor: float = 0.0
                 ) -> MuResponse:

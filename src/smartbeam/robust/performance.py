@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..errors import ConfigError
 from ..systems._ss import as_arrays
 from ..systems.freqresp import freqresp
@@ -171,6 +172,7 @@ def _weighted(N, nd: int, ny: int, W):
     return Ab, Bb, Cb, Db
 
 
+@with_blas_threads
 def robust_performance(uncertain_plant: UncertainPlant, controller,
                        weight: Callable | object, omega=None, band_rad_s=None, *,
                        rtol: float = 1e-3, max_time: float = 600.0,

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError
 from ..systems._ss import partition
 from ..systems.freqresp import freqresp
@@ -142,6 +143,7 @@ def _performance(P, K, sensitivity: bool):
     return sys, poles
 
 
+@with_blas_threads
 def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000,
                       seed: int = 0, *, box: float = 1.0, margin=None, weight=None,
                       omega=None, max_time: float = 300.0) -> SampledRobustness:

@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.sparse as sps
 
+from .._threads import with_blas_threads
 from ..beam.eigen import generalized_eigh
 from ..beam.model import StructuralModel
 from ..errors import AssumptionError, ConfigError
@@ -245,6 +246,7 @@ def _channel_rows(name, L, Tq, Tv, A, Tf):
     return L.T @ Tq, None
 
 
+@with_blas_threads
 def uncertain_plant(model: StructuralModel, uncertainty: ParametricUncertainty,
                     **plant_kwargs) -> UncertainPlant:
     r"""The smart beam's plant with mass, damping and stiffness uncertainty pulled out.

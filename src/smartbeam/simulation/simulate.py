@@ -14,6 +14,7 @@ import warnings
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..beam.model import StructuralModel
 from ..errors import ConfigError
 from . import _engine
@@ -227,6 +228,7 @@ class _Setup:
         return self.result(out, bad_at, stable, rho)
 
 
+@with_blas_threads
 def simulate(model, load, controller=None, plant=None, t_end=5.0, dt=None,
              voltage_limit=500.0, x0=None, *, sensor_noise=None, check_stability=None,
              time_limit=600.0, controller_form="auto", fast_poles="keep") -> SimResult:
@@ -315,6 +317,7 @@ def simulate(model, load, controller=None, plant=None, t_end=5.0, dt=None,
     return s.run(None, s.K[None], check_stability, time_limit, controller_form)
 
 
+@with_blas_threads
 def simulate_many(model, load, controllers, plant=None, t_end=5.0, dt=None,
                   voltage_limit=500.0, x0=None, **options) -> dict[str, SimResult]:
     """Simulate several controllers under the same load samples and the same time steps.

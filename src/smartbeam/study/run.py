@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..beam.assembly import assemble
 from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
@@ -171,6 +172,7 @@ def _claims(result_parts, study) -> tuple[Claim, ...]:
     return tuple(claims + _performance_claims(perf))
 
 
+@with_blas_threads
 def run_study(study: Study | None = None, progress=None, workers: int | None = None
               ) -> StudyResult:
     """Run the whole study (the paper's by default) and return every result.

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConvergenceError
 from ..systems._ss import partition
 from . import _normalize as nz
@@ -96,6 +97,7 @@ def _solve(p: nz.Parts):
     return sx.X, sy.X
 
 
+@with_blas_threads
 def h2syn(P, nmeas=None, ncon=None, *, rtol=1e-5) -> H2Result:
     r"""H2-optimal output-feedback controller (LQG with general weights), certified.
 

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, InfeasibleError
 from ..systems._ss import partition
 from . import _normalize as nz
@@ -150,6 +151,7 @@ def _certify(P, Kn, back, nmeas, ncon, gamma, rtol):
     return (Kss, cl, alpha, achieved, wpk), ""
 
 
+@with_blas_threads
 def hinfsyn(P, nmeas=None, ncon=None, gamma=None, rtol=1e-4, regularize=False, backoff=None,
             *, max_iter=100, max_time=300.0) -> HinfResult:
     r"""H-infinity (sub)optimal output-feedback controller, certified.

@@ -31,6 +31,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from .._threads import with_blas_threads
 from ..errors import ConfigError
 from ._ss import as_arrays
 
@@ -211,6 +212,7 @@ def _omega(omega) -> np.ndarray:
     return w
 
 
+@with_blas_threads
 def freqresp(sys, omega, method: str = "auto", refine: int | None = None) -> np.ndarray:
     r"""Frequency response :math:`G(j\omega) = D + C (j\omega I - A)^{-1} B`.
 
@@ -271,6 +273,7 @@ def freqresp(sys, omega, method: str = "auto", refine: int | None = None) -> np.
     return ev(w, ev.default_refine() if refine is None else refine)
 
 
+@with_blas_threads
 def sigma(sys, omega, method: str = "auto", refine: int | None = None) -> np.ndarray:
     r"""Singular values of :math:`G(j\omega)`, descending, shape (min(ny, nu), len(omega)).
 

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError
 from ._ss import as_arrays, to_statespace
 
@@ -166,6 +167,7 @@ def _finish(s1: _Sys, s2: _Sys, ny: int, nu: int):
     return to_statespace(A.real, B.real, C.real, D.real, inputs=inputs, outputs=outputs)
 
 
+@with_blas_threads
 def star(P1, P2, ny: int, nu: int):
     r"""Redheffer star product :math:`P_1 \star P_2`.
 
@@ -218,6 +220,7 @@ def star(P1, P2, ny: int, nu: int):
     return _finish(s1, s2, ny, nu)
 
 
+@with_blas_threads
 def lft(P, K_or_Delta, kind: str = "lower", nu: int | None = None, ny: int | None = None):
     r"""Lower or upper linear fractional transformation.
 

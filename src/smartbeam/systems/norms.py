@@ -26,6 +26,7 @@ import time
 import numpy as np
 import scipy.linalg as sla
 
+from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError, ConvergenceError
 from ._ss import as_arrays
 from .freqresp import _Evaluator
@@ -212,6 +213,7 @@ def _initial_bound(ev, D, refine, rtol):
     return _refine(ev, lo, hi, float(s[k]), float(w[k]), refine, rtol)
 
 
+@with_blas_threads
 def hinfnorm(sys, rtol: float = 1e-6, *, max_iter: int = 50,
              max_time: float = 300.0) -> tuple[float, float]:
     r"""H-infinity norm of a stable continuous-time system and the frequency of its peak.
@@ -348,6 +350,7 @@ def _h2_modal(ev):
     return float(np.sqrt(val))
 
 
+@with_blas_threads
 def h2norm(sys) -> float:
     r"""H2 norm of a stable continuous-time system.
 

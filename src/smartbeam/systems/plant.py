@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sps
 
+from .._threads import with_blas_threads
 from ..beam.eigen import generalized_eigh
 from ..beam.model import StructuralModel
 from ..errors import ConfigError
@@ -171,6 +172,7 @@ def _measurement_rows(model, measurement, Tq, Tv):
     raise ConfigError("measurement", measurement, f"must be one of {MEASUREMENTS}")
 
 
+@with_blas_threads
 def plant(model: StructuralModel, disturbance_nodes="all", measurement: str = "voltage",
           regulated_nodes="all", voltage_weight: float = DEFAULT_VOLTAGE_WEIGHT,
           sensor_noise: float = DEFAULT_SENSOR_NOISE, coordinates: str = "modal"
