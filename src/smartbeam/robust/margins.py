@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num, percent
 from ..systems.lft import lft
 from ._loops import (
     DESIGN_MODEL_NOTE,
@@ -44,8 +45,8 @@ POLE_TOL = 1e-5
 PHYSICAL_TOL = 1e-9
 
 
-@dataclass(frozen=True, eq=False)
-class StabilityMargin:
+@dataclass(frozen=True, eq=False, repr=False)
+class StabilityMargin(SummaryRepr):
     """Robust stability margin of a controller against parametric uncertainty.
 
     Attributes
@@ -100,6 +101,45 @@ class StabilityMargin:
     verification: dict
     notes: tuple
     elapsed: float
+
+    def _summary(self) -> Summary:
+        lo, hi = (float(x) for x in self.margin)
+        verdict = {True: "robustly stable for the modeled uncertainty",
+                   False: "NOT robustly stable for the modeled uncertainty",
+                   None: "robust stability undecided (the margin bounds straddle 1)"}
+        s = Summary(f"StabilityMargin: {verdict.get(self.robustly_stable, '?')}")
+        text = f"Robust stability margin [{num(lo)}, {num(hi)}] (x the uncertainty box): "
+        if not np.isfinite(lo):
+            text += "the loop is stable for any size of the modeled uncertainty (mu = 0)"
+        else:
+            text += f"the loop tolerates up to {percent(lo)} of the modeled uncertainty"
+        if self.destabilizing_percent:
+            pct = ", ".join(f"{k} {v:+.4g} %" for k, v in self.destabilizing_percent.items())
+            phys = "" if self.physical else ", not a physical beam"
+            w = self.critical_frequency
+            where = (f"puts a closed-loop pole at {num(w)} rad/s" if np.isfinite(w)
+                     else "sends closed-loop poles to infinity (the mass factor reaches 0)")
+            ok = self.verification.get("verified") if self.verification else None
+            check = {True: "verified", False: "NOT verified", None: "not verified"}[ok]
+            text += (f"; a destabilizing combination of {percent(hi)} ({pct}{phys}) "
+                     f"{where} ({check})")
+        elif np.isfinite(lo):
+            text += "; no destabilizing perturbation was found (mu lower bound 0)"
+        s.text(text + ".")
+        s.row("mu peak", f"upper {num(self.peak_upper)}, lower {num(self.peak_lower)} at "
+                         f"{num(self.peak_frequency)} rad/s; sigma_max {num(self.sigma_peak)}")
+        s.row("omega", array_text(self.omega, mode="range", unit="rad/s"))
+        for name in ("mu_upper", "mu_lower", "sigma_max"):
+            s.row(name, array_text(getattr(self, name), self.omega))
+        v = self.verification or {}
+        if "pole_distance" in v:
+            s.row("verification", f"closest pole at relative distance "
+                                  f"{num(v['pole_distance'], 3)} (tolerance "
+                                  f"{num(v.get('tolerance'), 3)}), verified = "
+                                  f"{v.get('verified')}")
+        notes_rows(s, self.notes)
+        s.row("elapsed", f"{self.elapsed:.3g} s")
+        return s
 
 
 def _block_values(up: UncertainPlant, delta: np.ndarray) -> dict[str, float]:

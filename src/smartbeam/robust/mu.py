@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from .._summary_repr import Summary, SummaryRepr, num, structure_text
 from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
 from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
@@ -70,8 +71,8 @@ class MuScalings:
         return float(sla.eigh(self.lmi(M, beta), self.D_right, eigvals_only=True)[-1])
 
 
-@dataclass(frozen=True, eq=False)
-class MuBounds:
+@dataclass(frozen=True, eq=False, repr=False)
+class MuBounds(SummaryRepr):
     """Bounds on mu; every field was verified before it was returned.
 
     ``perturbation`` is the block-diagonal :math:`\\Delta` (``n x m``) with
@@ -95,6 +96,22 @@ class MuBounds:
     def bounds(self) -> tuple[float, float]:
         """``(lower, upper)`` (MATLAB's ``mussv`` returns ``[upper lower]``)."""
         return (self.lower, self.upper)
+
+    def _summary(self) -> Summary:
+        gap = (self.upper - self.lower) / self.upper if self.upper > 0 else 0.0
+        s = Summary(f"MuBounds: mu in [{num(self.lower)}, {num(self.upper)}] "
+                    f"(relative gap {num(gap, 2)})")
+        s.row("structure", structure_text(self.structure))
+        s.row("sigma_max", f"{num(self.sigma_max)} (unstructured bound)")
+        p = self.perturbation
+        s.row("perturbation", "None (lower bound 0)" if p is None else
+              f"array{np.shape(p)}; sigma_max(Delta) = 1/lower = "
+              f"{num(1 / self.lower if self.lower > 0 else np.inf)}")
+        sc = self.scalings
+        s.row("scalings", f"D_left {np.shape(sc.D_left)}, D_right {np.shape(sc.D_right)}, "
+                          f"G {np.shape(sc.G)}; residual {num(self.residual, 3)}")
+        s.row("method", self.method)
+        return s
 
 
 def _trivial(m: int, n: int, gshape) -> MuScalings:

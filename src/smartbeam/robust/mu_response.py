@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._summary_repr import Summary, SummaryRepr, array_text, num, structure_text
 from ..errors import AssumptionError, ConfigError
 from ..systems._ss import as_arrays
 from .blocks import as_structure
@@ -22,8 +23,8 @@ from .mu import MuBounds, recertify, solve
 __all__ = ["MuResponse", "mu_response", "auto_grid"]
 
 
-@dataclass(frozen=True, eq=False)
-class MuResponse:
+@dataclass(frozen=True, eq=False, repr=False)
+class MuResponse(SummaryRepr):
     """mu bounds over frequency (rad/s); each point is a verified :class:`MuBounds`."""
 
     omega: np.ndarray
@@ -35,6 +36,20 @@ class MuResponse:
     peak_lower_frequency: float
     peak_bounds: MuBounds       # the bounds (with certificate and perturbation) at the peak
     elapsed: float              # wall time in seconds
+
+    def _summary(self) -> Summary:
+        s = Summary(f"MuResponse: peak mu in [{num(self.peak_lower)}, {num(self.peak_upper)}] "
+                    f"at {num(self.peak_frequency)} rad/s")
+        s.row("omega", array_text(self.omega, mode="range", unit="rad/s"))
+        s.row("upper", array_text(self.upper, self.omega))
+        s.row("lower", array_text(self.lower, self.omega))
+        s.row("peak_lower_frequency", f"{num(self.peak_lower_frequency)} rad/s")
+        b = self.peak_bounds
+        if b is not None:
+            s.row("peak_bounds", f"MuBounds [{num(b.lower)}, {num(b.upper)}], "
+                                 f"{structure_text(b.structure)}; {b.method}")
+        s.row("elapsed", f"{self.elapsed:.3g} s")
+        return s
 
 
 def auto_grid(A: np.ndarray, n_log: int = 200, per_pole: int = 15) -> np.ndarray:

@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num
 from ..errors import ConfigError
 from ..systems._ss import as_arrays
 from ..systems.freqresp import freqresp
@@ -49,8 +50,8 @@ from .uncertainty import UncertainPlant
 __all__ = ["RobustPerformance", "robust_performance", "paper_weight"]
 
 
-@dataclass(frozen=True, eq=False)
-class RobustPerformance:
+@dataclass(frozen=True, eq=False, repr=False)
+class RobustPerformance(SummaryRepr):
     """Nominal and robust performance of a controller (every curve on ``omega``, rad/s).
 
     Attributes
@@ -99,6 +100,27 @@ class RobustPerformance:
     nominal_performance: bool
     notes: tuple
     elapsed: float
+
+    def _summary(self) -> Summary:
+        rp = {True: "robust performance holds", False: "robust performance does NOT hold",
+              None: "robust performance undecided"}.get(self.robust_performance, "?")
+        npf = "holds" if self.nominal_performance else "does NOT hold"
+        s = Summary(f"RobustPerformance: {rp}; nominal performance {npf}")
+        s.text(f"Robust performance mu peak [{num(self.peak_lower)}, {num(self.peak_upper)}] "
+               f"at {num(self.peak_frequency)} rad/s (< 1 certifies ||w_p S||_inf < 1 for "
+               "every parameter set in the box); nominal ||w_p S||_inf = "
+               f"{num(self.nominal_peak)} at {num(self.nominal_peak_frequency)} rad/s; "
+               f"unstructured sigma_max peak {num(self.sigma_peak)}.")
+        if self.band is not None:
+            b = self.band_peaks or {}
+            s.row(f"band {num(self.band[0])}..{num(self.band[1])} rad/s",
+                  ", ".join(f"{k} {num(v)}" for k, v in b.items()))
+        s.row("omega", array_text(self.omega, mode="range", unit="rad/s"))
+        for name in ("nominal", "mu_upper", "mu_lower", "sigma_max"):
+            s.row(name, array_text(getattr(self, name), self.omega))
+        notes_rows(s, self.notes)
+        s.row("elapsed", f"{self.elapsed:.3g} s")
+        return s
 
 
 def paper_weight():

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._summary_repr import Summary, SummaryRepr, array_text, num
 from ..errors import ConfigError, ConvergenceError
 from ..systems._ss import partition
 from ..systems.freqresp import freqresp
@@ -31,8 +32,8 @@ from .uncertainty import CHANNELS, UncertainPlant
 __all__ = ["SampledRobustness", "sample_robustness"]
 
 
-@dataclass(frozen=True, eq=False)
-class SampledRobustness:
+@dataclass(frozen=True, eq=False, repr=False)
+class SampledRobustness(SummaryRepr):
     """Outcome of :func:`sample_robustness` (arrays are per sample, vertices first).
 
     Attributes
@@ -75,6 +76,34 @@ class SampledRobustness:
     consistent: bool | None
     box: float
     elapsed: float
+
+    def _summary(self) -> Summary:
+        n = int(np.shape(self.deltas)[0])
+        s = Summary(f"SampledRobustness: {self.n_unstable} of {n} samples unstable "
+                    f"(box +-{num(self.box)} x the uncertainty, vertices included)")
+        if self.n_unstable:
+            s.text(f"The smallest unstable sample has max|delta| = {num(self.unstable_size)}: "
+                   "the true stability margin is at most that.")
+        else:
+            s.text("No sample is unstable (sampling finds counterexamples only; it proves "
+                   "nothing).")
+        if self.margin_violations is not None:
+            s.row("margin check", f"{self.margin_violations} unstable samples inside the "
+                                  f"certified margin (consistent = {self.consistent})")
+
+        def where(d):
+            return ", ".join(f"{k} {v:+.3g}" for k, v in d.items()) if d else "none"
+
+        ws, wp = self.worst_stability or {}, self.worst_performance or {}
+        s.row("worst stability", f"max Re {num(ws.get('max_real'))} 1/s at "
+                                 f"{where(ws.get('deltas'))}")
+        s.row("worst performance", f"{num(wp.get('performance'))} at {where(wp.get('deltas'))}")
+        s.row("deltas", array_text(self.deltas))
+        s.row("max_real", array_text(self.max_real, mode="max", unit="1/s"))
+        s.row("stable", array_text(self.stable, mode="count"))
+        s.row("performance", array_text(self.performance, mode="max"))
+        s.row("elapsed", f"{self.elapsed:.3g} s")
+        return s
 
 
 def _margin_lower(margin):

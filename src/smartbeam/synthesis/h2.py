@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, peek, system_text
 from ..errors import AssumptionError, ConvergenceError
 from ..systems._ss import partition
 from . import _normalize as nz
@@ -41,8 +42,8 @@ if TYPE_CHECKING:
 __all__ = ["H2Result", "h2syn"]
 
 
-@dataclass(frozen=True, eq=False)
-class H2Result:
+@dataclass(frozen=True, eq=False, repr=False)
+class H2Result(SummaryRepr):
     """Outcome of :func:`h2syn`.
 
     Attributes
@@ -75,6 +76,21 @@ class H2Result:
     F: np.ndarray
     L: np.ndarray
     spectral_abscissa: float
+
+    def _summary(self) -> Summary:
+        K = peek(self, "K")
+        n = order_of(K)
+        order = (f"controller order {n}" if n is not None else
+                 f"controller order {np.shape(self.X)[0]} (observer-based)")
+        s = Summary(f"H2Result: ||Tzw||_2 = {num(self.norm)} (achieved "
+                    f"{num(self.achieved)}), {order}")
+        s.row("K", f"{system_text(K)} (positive feedback u = K y)")
+        s.row("closed_loop", system_text(peek(self, "closed_loop")))
+        s.row("spectral_abscissa", f"{num(self.spectral_abscissa)} 1/s (closed loop stable)"
+              if self.spectral_abscissa < 0 else f"{num(self.spectral_abscissa)} 1/s")
+        s.row("X, Y", f"{array_text(self.X)}, {array_text(self.Y)}")
+        s.row("F, L", f"{array_text(self.F)}, {array_text(self.L)}")
+        return s
 
 
 def _ro(a):

@@ -20,6 +20,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, peek, system_text
 from ..errors import ConfigError, ConvergenceError, InfeasibleError
 from ..systems._ss import partition
 from . import _normalize as nz
@@ -45,8 +46,8 @@ _STAGE_TEXT = {
 }
 
 
-@dataclass(frozen=True, eq=False)
-class HinfResult:
+@dataclass(frozen=True, eq=False, repr=False)
+class HinfResult(SummaryRepr):
     """Outcome of :func:`hinfsyn`; every field was verified before it was returned.
 
     Attributes
@@ -93,6 +94,33 @@ class HinfResult:
     regularization: dict
     spectral_abscissa: float
     rtol: float
+
+    def _summary(self) -> Summary:
+        K = peek(self, "K")
+        n = order_of(K)
+        order = (f"controller order {n}" if n is not None else
+                 f"controller order {np.shape(self.X)[0]} (central controller)")
+        s = Summary(f"HinfResult: gamma = {num(self.gamma)}, achieved ||Tzw||_inf = "
+                    f"{num(self.achieved)}, {order}")
+        lo, hi = self.gamma_bracket
+        if np.isfinite(self.gamma_opt):
+            lead = (f"gamma_opt bracket [{num(lo, 6)}, {num(hi, 6)}] after {self.iterations} "
+                    f"gamma iterations (rtol {self.rtol:g}); designed at "
+                    f"{num(self.gamma / self.gamma_opt)} x gamma_opt")
+        else:
+            lead = (f"fixed gamma (no iteration), bracket [{num(lo, 6)}, {num(hi, 6)}], "
+                    f"{self.iterations} evaluation(s)")
+        s.text(f"{lead}; the closed-loop gain peaks at {num(self.peak_frequency)} rad/s.")
+        s.row("lower bounds", ", ".join(f"{k} {num(v)}" for k, v in self.lower_bounds.items())
+              or "none")
+        s.row("K", f"{system_text(K)} (positive feedback u = K y)")
+        s.row("closed_loop", system_text(peek(self, "closed_loop")))
+        s.row("spectral_abscissa", f"{num(self.spectral_abscissa)} 1/s (closed loop stable)"
+              if self.spectral_abscissa < 0 else f"{num(self.spectral_abscissa)} 1/s")
+        s.row("X, Y", f"{array_text(self.X)}, {array_text(self.Y)}")
+        s.row("regularization", ", ".join(f"{k} {num(v, 3)}" for k, v in
+                                          self.regularization.items()) or "none")
+        return s
 
 
 def _check_args(gamma, rtol, backoff):
