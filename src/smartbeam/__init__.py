@@ -65,7 +65,9 @@ _EXPORTS: dict[str, str] = {
     "uncertain_plant": "smartbeam.robust.uncertainty",
     "StabilityMargin": "smartbeam.robust.margins",
     "robstab": "smartbeam.robust.margins",
+    "RobustPerformance": "smartbeam.robust.performance",
     "robust_performance": "smartbeam.robust.performance",
+    "SampledRobustness": "smartbeam.robust.sampling",
     "sample_robustness": "smartbeam.robust.sampling",
     # simulation
     "Impulse": "smartbeam.simulation.loads",

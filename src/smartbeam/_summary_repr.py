@@ -28,6 +28,8 @@ __all__ = ["MAX_LINES", "NOT_BUILT", "Summary", "SummaryRepr", "num", "array_tex
 MAX_LINES = 20
 #: line width of the wrapped sentences
 WIDTH = 92
+#: labels are aligned up to this width (longer ones push their value right)
+LABEL_WIDTH = 16
 #: what :func:`peek` returns for a lazily built attribute that is not built yet
 NOT_BUILT = object()
 
@@ -195,10 +197,10 @@ class Summary:
 
     def lines(self) -> list[str]:
         """The text form, at most :data:`MAX_LINES` lines."""
-        out = [self.title]
+        out = textwrap.wrap(self.title, WIDTH, subsequent_indent="  ") or [""]
         for s in self.sentences:
             out += textwrap.wrap(s, WIDTH, initial_indent="  ", subsequent_indent="  ")
-        width = max((len(k) for k, _ in self.rows), default=0)
+        width = min(max((len(k) for k, _ in self.rows), default=0), LABEL_WIDTH)
         for k, v in self.rows:
             out += textwrap.wrap(f"{k + ':':<{width + 1}} {v}", WIDTH, initial_indent="  ",
                                  subsequent_indent="  " + " " * (width + 2))

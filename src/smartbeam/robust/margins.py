@@ -133,10 +133,9 @@ class StabilityMargin(SummaryRepr):
             s.row(name, array_text(getattr(self, name), self.omega))
         v = self.verification or {}
         if "pole_distance" in v:
-            s.row("verification", f"closest pole at relative distance "
-                                  f"{num(v['pole_distance'], 3)} (tolerance "
-                                  f"{num(v.get('tolerance'), 3)}), verified = "
-                                  f"{v.get('verified')}")
+            ok = {True: "verified", False: "NOT verified"}.get(v.get("verified"), "unknown")
+            s.row("verification", f"pole at relative distance {num(v['pole_distance'], 3)} "
+                                  f"of j w_c: {ok} (tol {num(v.get('tolerance'), 3)})")
         notes_rows(s, self.notes)
         s.row("elapsed", f"{self.elapsed:.3g} s")
         return s

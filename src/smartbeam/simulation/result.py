@@ -6,13 +6,14 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .._summary_repr import Summary, SummaryRepr, array_text, num
 from ..errors import ConfigError
 
 __all__ = ["SimResult"]
 
 
-@dataclass(frozen=True, eq=False)
-class SimResult:
+@dataclass(frozen=True, eq=False, repr=False)
+class SimResult(SummaryRepr):
     """Time histories of a sampled-data simulation (SI units); arrays are read-only.
 
     Row k of every history is the sample at ``time[k] = k * dt``. Forces and applied voltages
@@ -114,7 +115,25 @@ class SimResult:
         v = np.sqrt(np.mean(np.square(self._history(name)), axis=0))
         return float(v) if v.ndim == 0 else v
 
-    def __repr__(self) -> str:
-        return (f"SimResult(n_t={self.time.size}, dt={self.dt:g}, t_end={self.time[-1]:g}, "
-                f"n_nodes={self.nodes.size}, tip_peak={self.peak('tip'):.3g} m, "
-                f"saturated_fraction={self.saturated_fraction:.3g}, stable={self.stable})")
+    def _summary(self) -> Summary:
+        t = self.time
+        n = int(t.size)
+        stab = {True: "stable", False: "UNSTABLE", None: "not checked"}.get(self.stable, "?")
+        rho = "" if self.spectral_radius is None else \
+            f" (spectral radius {num(self.spectral_radius, 6)})"
+        s = Summary(f"SimResult: {n} samples, dt = {num(self.dt)} s, t_end = "
+                    f"{num(t[-1] if n else 0.0)} s, {self.nodes.size} nodes")
+        lim = "unlimited" if not np.isfinite(self.voltage_limit) else \
+            f"+-{num(self.voltage_limit)} V"
+        s.text(f"Tip (node {self.tip_node}) peak {num(self.peak('tip'))} m, RMS "
+               f"{num(self.rms('tip'))} m; voltage limit {lim}, saturated in "
+               f"{num(100 * self.saturated_fraction, 3)} % of the samples; sampled-data "
+               f"closed loop {stab}{rho}.")
+        if self.diverged_at is not None:
+            s.row("diverged_at", f"{num(self.diverged_at)} s (histories are NaN after it)")
+        for name, unit in (("tip", "m"), ("displacement", "m"), ("rotation", "rad"),
+                           ("sensor", ""), ("voltage", "V"), ("voltage_command", "V"),
+                           ("energy", "J"), ("dissipated", "J"), ("unmodelled_energy", "J")):
+            s.row(name, array_text(getattr(self, name), t, unit=unit, at_unit="s"))
+        s.row("saturated/patch", array_text(self.saturated_fraction_per_patch, mode="max"))
+        return s

@@ -13,6 +13,8 @@ from typing import Any
 
 import numpy as np
 
+from .._summary_repr import Summary, SummaryRepr, first_line, num
+
 __all__ = ["ControllerOutcome", "SensitivityCurves", "LoadOutcome", "SpilloverVerdict",
            "Claim", "StudyResult", "CONTROLLERS"]
 
@@ -79,8 +81,8 @@ class Claim:
     detail: str
 
 
-@dataclass(frozen=True, eq=False)
-class StudyResult:
+@dataclass(frozen=True, eq=False, repr=False)
+class StudyResult(SummaryRepr):
     """Everything :func:`~smartbeam.run_study` computed."""
 
     study: Any
@@ -118,6 +120,45 @@ class StudyResult:
         from .summary import summarize
 
         return summarize(self)
+
+    def _summary(self) -> Summary:
+        claims = tuple(self.claims)
+        held = sum(bool(c.holds) for c in claims)
+        total = sum(float(v) for v in self.timings_s.values()
+                    if isinstance(v, int | float)) if self.timings_s else float("nan")
+        s = Summary(f"StudyResult: controllers {', '.join(self.controllers) or 'none'}; "
+                    f"{held} of {len(claims)} claims hold; {len(self.errors)} errors; "
+                    f"{num(total, 3)} s")
+        f = np.asarray(self.frequencies_hz).ravel()
+        s.row("design model", f"{getattr(self.model, 'n_coords', '?')} coordinates, first "
+                              f"modes {', '.join(num(x) for x in f[:3])} Hz (truth model "
+                              f"{getattr(self.truth_model, 'n_coords', '?')} coordinates)")
+        h2, hi = self.h2, self.hinf
+        s.row("designs", f"H2 norm {num(h2.norm) if h2 else 'n/a'}; Hinf gamma "
+                         f"{num(hi.gamma) if hi else 'n/a'} (gamma_opt "
+                         f"{num(hi.gamma_opt) if hi else 'n/a'}, achieved "
+                         f"{num(hi.achieved) if hi else 'n/a'})")
+        s.row("closed loops", ", ".join(
+            f"{k} {'stable' if o.stable else 'UNSTABLE'} (order {o.order})"
+            for k, o in self.controllers.items()))
+        for k, m in self.robust_stability.items():
+            s.row(f"margin {k}", first_line(m, 60) if isinstance(m, str) else
+                  f"margin [{num(m.margin[0])}, {num(m.margin[1])}], critical "
+                  f"{num(m.critical_frequency)} rad/s")
+        for k, p in self.performance.items():
+            s.row(f"perf. {k}", first_line(p, 60) if isinstance(p, str) else
+                  f"robust mu [{num(p.peak_lower)}, {num(p.peak_upper)}], nominal peak "
+                  f"{num(p.nominal_peak)}")
+        for name, per in list(self.loads.items())[:3]:
+            s.row(f"load {name}", "tip RMS reduction " + ", ".join(
+                f"{c} {num(o.rms_reduction, 3)}x" for c, o in per.items() if c != "none"))
+        s.row("spillover", ", ".join(f"{k} {'stable' if v.stable else 'UNSTABLE'}"
+                                     for k, v in self.spillover.items()) or "none")
+        for c in [c for c in claims if not c.holds][:2]:
+            s.row("claim fails", first_line(c.text, 80))
+        for k, v in list(self.errors.items())[:2]:
+            s.row(f"error {k}", first_line(v, 70))
+        return s
 
 
 def jsonable(x):

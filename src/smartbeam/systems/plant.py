@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sps
 
+from .._summary_repr import NOT_BUILT, Summary, SummaryRepr, array_text, peek, system_text
 from ..beam.eigen import generalized_eigh
 from ..beam.model import StructuralModel
 from ..errors import ConfigError
@@ -39,8 +40,8 @@ DEFAULT_VOLTAGE_WEIGHT = 1e-5
 DEFAULT_SENSOR_NOISE = 1.0
 
 
-@dataclass(frozen=True, eq=False)
-class GeneralizedPlant:
+@dataclass(frozen=True, eq=False, repr=False)
+class GeneralizedPlant(SummaryRepr):
     """A generalized plant: ``sys`` with inputs [w; u] and outputs [z; y].
 
     Attributes
@@ -90,10 +91,25 @@ class GeneralizedPlant:
         """Number of force inputs (the first ``w`` inputs)."""
         return len(self.disturbance_nodes)
 
-    def __repr__(self) -> str:
-        return (f"GeneralizedPlant(states={self.sys.nstates}, nw={self.nw}, nu={self.nu}, "
-                f"nz={self.nz}, ny={self.ny}, measurement={self.measurement!r}, "
-                f"coordinates={self.coordinates!r})")
+    def _summary(self) -> Summary:
+        sys = peek(self, "sys")
+        n = np.shape(self.displacement_map)[1] if sys is NOT_BUILT else None
+        states = system_text(sys) if n is None else f"{n} states (sys not built)"
+        s = Summary(f"GeneralizedPlant: {states}; w {self.nw}, u {self.nu} -> z {self.nz}, "
+                    f"y {self.ny}")
+        s.text(f"{self.measurement} measurement, {self.coordinates} coordinates; "
+               f"{self.n_disturbance} disturbance force(s) + {self.nw - self.n_disturbance} "
+               f"sensor-noise input(s); {self.nu} actuator voltage(s).")
+        s.row("disturbance_nodes", ", ".join(map(str, self.disturbance_nodes)))
+        s.row("regulated_nodes", ", ".join(map(str, self.regulated_nodes)))
+        s.row("voltage_weight", f"{self.voltage_weight:g} m/V")
+        s.row("sensor_noise", f"{self.sensor_noise:g} V")
+        model = self.model
+        s.row("model", f"{type(model).__name__}, {getattr(model, 'n_coords', '?')} "
+                       "coordinates")
+        s.row("displacement_map", array_text(self.displacement_map))
+        s.row("velocity_map", array_text(self.velocity_map))
+        return s
 
 
 def _nodes(model: StructuralModel, nodes, name: str) -> tuple[int, ...]:
