@@ -29,7 +29,7 @@ MAX_LINES = 20
 #: line width of the wrapped sentences
 WIDTH = 92
 #: labels are aligned up to this width (longer ones push their value right)
-LABEL_WIDTH = 16
+LABEL_WIDTH = 18
 #: what :func:`peek` returns for a lazily built attribute that is not built yet
 NOT_BUILT = object()
 
