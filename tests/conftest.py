@@ -2,14 +2,14 @@
 
 from __future__ import annotations
 
-import os
-
 import numpy as np
 from hypothesis import settings
 
-settings.register_profile("default", deadline=None, max_examples=25)
-settings.register_profile("ci", deadline=None, max_examples=25, derandomize=True)
-settings.load_profile("ci" if os.environ.get("CI") else "default")
+# one deterministic profile for everyone (a newcomer's run is the one CI checks): the same
+# examples every run, no example database carried between runs
+settings.register_profile("smartbeam", deadline=None, max_examples=25, derandomize=True,
+                          database=None)
+settings.load_profile("smartbeam")
 
 # roots of cos(x) cosh(x) = -1 (cantilever) and = +1 (clamped-clamped), DESIGN.md / textbooks
 CANTILEVER_BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349,
