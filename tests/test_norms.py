@@ -313,12 +313,14 @@ def test_wide_mimo_norm_candidate_subset_matches_slycot():
 def test_h2norm_modal_formula_matches_bartels_stewart(sys):
     from hypothesis import assume
 
+    from smartbeam._threads import blas_threads
     from smartbeam.systems import norms
     from smartbeam.systems.freqresp import _Evaluator
 
     A, B, C, _ = sys
     s = (A, B, C, np.zeros((C.shape[0], B.shape[1])))
-    modal = norms._h2_modal(_Evaluator(*s))
+    with blas_threads():   # the thread setting h2norm itself runs with (same rounding)
+        modal = norms._h2_modal(_Evaluator(*s))
     assume(modal is not None)  # the closed form was accepted for this system
     assert sb.h2norm(s) == modal
     old = norms._H2_MODAL_COND

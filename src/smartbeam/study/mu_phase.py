@@ -14,12 +14,13 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import sys
+import time
 from concurrent.futures import ProcessPoolExecutor
 
 from .._cores import one_blas_thread, usable_cores
 from ..errors import SmartBeamError
 
-__all__ = ["mu_analyses", "default_workers"]
+__all__ = ["mu_analyses", "default_workers", "MuPhase"]
 
 
 def default_workers(n_tasks: int) -> int:
@@ -91,42 +92,118 @@ def _arrays(K):
     return (k.A, k.B, k.C, k.D)
 
 
+def _warm_up() -> None:
+    """Import the analysis modules in a fresh worker (overlaps the model and design phases)."""
+    import smartbeam.robust.margins  # noqa: F401
+    import smartbeam.robust.performance  # noqa: F401
+    import smartbeam.robust.sampling  # noqa: F401
+
+
+class MuPhase:
+    """The mu phase as a pipeline: worker processes start (and import) at once, the analyses
+    are submitted when the controllers exist, the caller does other work meanwhile and
+    collects the results at the end.
+
+    With ``workers == 1`` (or inside a daemonic process / Dask worker) nothing runs in the
+    background: :meth:`results` computes the analyses in order. The numbers are the same
+    either way (every iteration is bounded by counts, and the BLAS thread count is the
+    library's, :mod:`smartbeam._threads`).
+    """
+
+    def __init__(self, workers: int):
+        self.workers = max(1, int(workers))
+        self._ex = None
+        self._tasks: list = []
+        self._run = None
+        self._futs: dict = {}
+        self._done_at: dict = {}
+        self._t_submit = None
+        if self.workers > 1:
+            with one_blas_thread():
+                self._ex = ProcessPoolExecutor(self.workers,
+                                               mp_context=mp.get_context("spawn"))
+                for _ in range(self.workers):      # spawn (and import) every worker now
+                    self._ex.submit(_warm_up)
+
+    def submit(self, up, controllers: dict, weight, analysis) -> None:
+        """Start robust stability (with sampling) and robust performance of each controller."""
+        self._tasks = [("rs", n) for n in controllers] + [("rp", n) for n in controllers]
+        self._names = list(controllers)
+        self._t_submit = time.perf_counter()
+        if self._ex is None:
+            self._run = lambda t: _task(t[0], up, controllers[t[1]], weight, analysis)
+            return
+        # control.StateSpace does not pickle: ship arrays and the uncertain plant's recipe
+        parts = (up.model, up.uncertainty, dict(up.plant_kwargs))
+        arrays = {n: _arrays(K) for n, K in controllers.items()}
+        for t in self._tasks:
+            f = self._ex.submit(_task, t[0], parts, arrays[t[1]], weight, analysis)
+            f.add_done_callback(lambda _f, t=t: self._done_at.__setitem__(
+                t, time.perf_counter()))
+            self._futs[t] = f
+
+    def results(self, errors: dict, clock=None):
+        """``(stability, samples, performance)`` dicts keyed by controller name (values are
+        results or error strings; errors are also recorded in ``errors``).
+
+        ``clock`` (optional) gets ``start("robustness")`` and ``start("performance")``; in
+        the background case it only measures the wait, and :attr:`timings` holds the wall
+        time from submission to the last result of each kind.
+        """
+        out = {}
+        for kind, phase in (("rs", "robustness"), ("rp", "performance")):
+            if clock is not None:
+                clock.start(phase)
+            for t in self._tasks:
+                if t[0] == kind:
+                    out[t] = self._run(t) if self._ex is None else self._futs[t].result()
+        rs, samples, perf = {}, {}, {}
+        for name in self._names:
+            rs[name], samples[name], err = out["rs", name]
+            if err is not None:
+                errors[f"robust_stability.{name}"] = err.split(": ", 1)[-1]
+            perf[name], err = out["rp", name]
+            if err is not None:
+                errors[f"robust_performance.{name}"] = err.split(": ", 1)[-1]
+        return rs, samples, perf
+
+    @property
+    def timings(self) -> dict:
+        """Wall time (s) from submission to the last robust-stability / robust-performance
+        result, for analyses that ran in the background (empty otherwise)."""
+        if self._ex is None or not self._done_at:
+            return {}
+        out = {}
+        for kind, phase in (("rs", "robustness"), ("rp", "performance")):
+            ends = [v for t, v in self._done_at.items() if t[0] == kind]
+            if ends:
+                out[phase] = max(ends) - self._t_submit
+        return out
+
+    def close(self) -> None:
+        if self._ex is not None:
+            self._ex.shutdown(wait=True, cancel_futures=True)
+            self._ex = None
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+        return False
+
+
 def mu_analyses(up, controllers: dict, weight, analysis, errors: dict, *, workers=None,
                 clock=None):
     """Robust stability, sampling and robust performance of each controller.
 
     ``controllers`` maps names to controllers; returns ``(stability, samples, performance)``
     dicts keyed by name (values are results or error strings; errors are also recorded in
-    ``errors``). ``clock`` (optional) gets ``start("performance")`` once every robust
-    stability analysis is done.
+    ``errors``). ``clock`` (optional) gets ``start("robustness")`` and
+    ``start("performance")``. See :class:`MuPhase` for the pipelined form the study uses.
     """
-    tasks = [("rs", n) for n in controllers] + [("rp", n) for n in controllers]
-    n_workers = default_workers(len(tasks)) if workers is None else max(1, int(workers))
-
-    def collect(get):
-        out = {t: get(t) for t in tasks if t[0] == "rs"}
-        if clock is not None:
-            clock.start("performance")
-        out.update({t: get(t) for t in tasks if t[0] == "rp"})
-        return out
-
-    if n_workers == 1:
-        out = collect(lambda t: _task(t[0], up, controllers[t[1]], weight, analysis))
-    else:
-        # control.StateSpace does not pickle: ship arrays and the uncertain plant's recipe
-        parts = (up.model, up.uncertainty, dict(up.plant_kwargs))
-        arrays = {n: _arrays(K) for n, K in controllers.items()}
-        with one_blas_thread(), ProcessPoolExecutor(
-                n_workers, mp_context=mp.get_context("spawn")) as ex:
-            futs = {t: ex.submit(_task, t[0], parts, arrays[t[1]], weight, analysis)
-                    for t in tasks}
-            out = collect(lambda t: futs[t].result())
-    rs, samples, perf = {}, {}, {}
-    for name in controllers:
-        rs[name], samples[name], err = out["rs", name]
-        if err is not None:
-            errors[f"robust_stability.{name}"] = err.split(": ", 1)[-1]
-        perf[name], err = out["rp", name]
-        if err is not None:
-            errors[f"robust_performance.{name}"] = err.split(": ", 1)[-1]
-    return rs, samples, perf
+    n_workers = (default_workers(2 * len(controllers)) if workers is None
+                 else max(1, int(workers)))
+    with MuPhase(n_workers) as phase:
+        phase.submit(up, controllers, weight, analysis)
+        return phase.results(errors, clock=clock)

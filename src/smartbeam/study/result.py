@@ -124,8 +124,10 @@ class StudyResult(SummaryRepr):
     def _summary(self) -> Summary:
         claims = tuple(self.claims)
         held = sum(bool(c.holds) for c in claims)
-        total = sum(float(v) for v in self.timings_s.values()
-                    if isinstance(v, int | float)) if self.timings_s else float("nan")
+        t = self.timings_s or {}
+        total = float(t["total"]) if "total" in t else (
+            sum(float(v) for v in t.values() if isinstance(v, int | float)) if t
+            else float("nan"))
         s = Summary(f"StudyResult: controllers {', '.join(self.controllers) or 'none'}; "
                     f"{held} of {len(claims)} claims hold; {len(self.errors)} errors; "
                     f"{num(total, 3)} s")

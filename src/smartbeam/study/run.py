@@ -17,13 +17,13 @@ from .._threads import with_blas_threads
 from ..beam.assembly import assemble
 from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
-from .mu_phase import mu_analyses
+from .mu_phase import MuPhase, default_workers
 from .result import Claim, LoadOutcome, SpilloverVerdict, StudyResult
 from .spec import ASSUMPTIONS, Study, paper_study
 
 __all__ = ["run_study"]
 
-_PHASES = ("model", "design", "robustness", "performance", "simulation", "spillover")
+_PHASES = ("model", "design", "simulation", "spillover", "robustness", "performance")
 
 
 class _Clock:
@@ -194,34 +194,40 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
     from ..systems.plant import plant as make_plant
 
     study = paper_study() if study is None else study
+    t0 = time.perf_counter()
     clock, errors = _Clock(progress), {}
-    clock.start("model")
-    model, truth, conv = _model_phase(study)
-    w = study.weights
-    P = make_plant(model, voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
-    u = study.uncertainty
-    up = uncertain_plant(model, ParametricUncertainty(mass=u.mass, damping=u.damping,
-                                                      stiffness=u.stiffness),
-                         voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
-    weight = performance_weight(study, model)
-    clock.start("design")
-    designs = design_controllers(study, P, up, errors)
-    outcomes = {name: closed_loop_outcome(name, K, P, err)
-                for name, (K, err) in designs["controllers"].items()}
-    clock.start("robustness")
-    # DVF on collocated rate sensors is passive: stable for every positive M, D, K, so
-    # mu-analysis is spent on the model-based designs only
-    analysed = {name: o.K for name, o in outcomes.items()
-                if o.K is not None and o.stable and name != "DVF"}
-    rs, samples, perf = mu_analyses(up, analysed, weight, study.analysis, errors,
-                                    workers=workers, clock=clock)
-    sens = {name: sensitivity_curves(P, o.K, weight, study)
-            for name, o in outcomes.items() if o.K is not None and o.stable}
-    clock.start("simulation")
-    loads = _simulations(model, P, outcomes, study)
-    clock.start("spillover")
-    spill = _spillover(truth, P, outcomes, study)
-    clock.stop()
+    # the mu workers start now, so that their imports overlap the model and design phases
+    expected = 2 * (int(study.h2.enabled) + int(study.hinf.enabled))
+    with MuPhase(default_workers(expected) if workers is None else workers) as mu:
+        clock.start("model")
+        model, truth, conv = _model_phase(study)
+        w = study.weights
+        P = make_plant(model, voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
+        u = study.uncertainty
+        up = uncertain_plant(model, ParametricUncertainty(mass=u.mass, damping=u.damping,
+                                                          stiffness=u.stiffness),
+                             voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
+        weight = performance_weight(study, model)
+        clock.start("design")
+        designs = design_controllers(study, P, up, errors)
+        outcomes = {name: closed_loop_outcome(name, K, P, err)
+                    for name, (K, err) in designs["controllers"].items()}
+        # DVF on collocated rate sensors is passive: stable for every positive M, D, K, so
+        # mu-analysis is spent on the model-based designs only
+        analysed = {name: o.K for name, o in outcomes.items()
+                    if o.K is not None and o.stable and name != "DVF"}
+        mu.submit(up, analysed, weight, study.analysis)
+        # while the mu-analyses run in the workers: frequency curves, simulations, spillover
+        clock.start("simulation")
+        sens = {name: sensitivity_curves(P, o.K, weight, study)
+                for name, o in outcomes.items() if o.K is not None and o.stable}
+        loads = _simulations(model, P, outcomes, study)
+        clock.start("spillover")
+        spill = _spillover(truth, P, outcomes, study)
+        rs, samples, perf = mu.results(errors, clock=clock)
+        clock.stop()
+        clock.timings.update(mu.timings)
+    clock.timings["total"] = time.perf_counter() - t0
     if progress is not None:
         progress("done", 1.0)
     return StudyResult(
