@@ -11,7 +11,8 @@ from ..errors import AssumptionError, ConfigError
 from ..systems._ss import StateSpaceArrays, as_arrays
 from ..systems.freqresp import freqresp
 from ._svd import svd
-from .mu import MuBounds, mussv
+from .blocks import as_structure
+from .mu import MuBounds, mussv, recertify
 from .mu import solve as mu_solve
 from .mu_response import _golden as _golden_max
 from .mu_response import mu_response
@@ -96,10 +97,14 @@ def _polish(s, blocks, ups: dict, rtol: float, floor: float = 0.0, max_diag: int
     solve stops once it is below the largest polished value so far. First with diagonal
     scalings (at most ``max_diag`` solves), then with full Hermitian ones warm-started from
     them (at most ``max_full``); after that the remaining values stay as they are (certified,
-    possibly loose). Counts bound the work so that results do not depend on the machine's
-    load; ``max_time`` is only a safety net.
+    possibly loose). Before a solve, the scalings of the two nearest polished frequencies
+    are tried at ``x`` (one generalized eigenproblem each): when they certify a value at or
+    below the polished peak, that certified value is kept and no solve runs (a solve there
+    could not raise the peak). Counts bound the work so that results do not depend on the
+    machine's load; ``max_time`` is only a safety net.
     """
     warm: dict = {}
+    structure = as_structure(blocks)
     t_end = time.monotonic() + max_time
     for full, count in ((False, max_diag), (True, max_full)):
         done: set = set()
@@ -108,12 +113,33 @@ def _polish(s, blocks, ups: dict, rtol: float, floor: float = 0.0, max_diag: int
             x = max(ups, key=ups.get)
             if x in done or ups[x] <= peak * (1 + rtol):
                 break
+            g = freqresp(s, [x])[..., 0]
+            if _recertified(g, structure, x, warm, ups, peak):
+                continue
             done.add(x)
-            b = mu_solve(freqresp(s, [x])[..., 0], blocks, rtol=rtol, lower=False,
-                         target=peak, full=full, warm_start=warm.get(x))
+            b = mu_solve(g, blocks, rtol=rtol, lower=False, target=peak, full=full,
+                         warm_start=warm.get(x))
             warm[x] = b
             ups[x] = min(ups[x], b.upper)
             peak = max(peak, ups[x])
+
+
+def _distance(x: float, y: float) -> float:
+    return abs(np.log(y / x)) if x > 0 and y > 0 else abs(y - x)
+
+
+def _recertified(g, structure, x: float, solved: dict, ups: dict, peak: float) -> bool:
+    """Whether the scalings of the two nearest polished frequencies certify mu <= ``peak``
+    at ``x`` (then ``ups[x]`` takes that certified value and no solve is needed: a solve
+    there could not raise the peak). Cheap: one generalized eigenvalue problem each."""
+    if not solved or peak <= 0:
+        return False
+    for y in sorted(solved, key=lambda y: _distance(x, y))[:2]:
+        b = recertify(g, structure, solved[y])
+        if b is not None and b.upper <= peak:
+            ups[x] = min(ups[x], b.upper)
+            return True
+    return False
 
 
 def _scan_then_golden(f, w: np.ndarray, i: int, iters: int, k: int = 3, n: int = 15,
