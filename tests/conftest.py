@@ -11,14 +11,14 @@ settings.register_profile("default", deadline=None, max_examples=25)
 settings.register_profile("ci", deadline=None, max_examples=25, derandomize=True)
 settings.load_profile("ci" if os.environ.get("CI") else "default")
 
-# roots of cos(x) cosh(x) = -1 (cantilever) and = +1 (clamped-clamped), DESIGN.md / textbooks
+# roots of cos(x) cosh(x) = -1 (cantilever) and = +1 (clamped-clamped), textbooks
 CANTILEVER_BETA_L = np.array([1.8751040687, 4.6940911330, 7.8547574382, 10.9955407349,
                               14.1371683910, 17.2787595320])
 CLAMPED_BETA_L = np.array([4.7300407449, 7.8532046241, 10.9956078380, 14.1371654913])
 
 
 def laminate_properties(spec):
-    """EI and rho*A of host + two full-length layers (DESIGN.md's laminate formula)."""
+    """EI and rho*A of host + two full-length layers (the laminate of docs/model.md)."""
     E, b, h, rho = spec.material.youngs_modulus, spec.width, spec.thickness, spec.material.density
     EI = E * b * h**3 / 12
     rhoA = rho * b * h

@@ -51,7 +51,7 @@ def test_repeated_versus_independent_real_scalars():
     assert_allclose([ind.lower, ind.upper], [1.0, 1.0], rtol=1e-6)
     assert_certified(M, rep)
     assert_certified(M, ind)
-    # rho(M) = 1 is NOT a lower bound for real structures (DESIGN.md, Eq. 3.20)
+    # rho(M) = 1 is NOT a lower bound for real structures (errata, Eq. 3.20)
     assert_allclose(max(abs(np.linalg.eigvals(M))), 1.0)
 
 

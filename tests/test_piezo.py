@@ -10,7 +10,7 @@ import smartbeam as sb
 
 
 def test_actuator_moment_per_volt_of_a_table_1_patch():
-    # DESIGN.md: |M_A / V| = E_A |d31| b_A (h + h_A)/2 = 7.1965e-4 N m / V
+    # |M_A / V| = E_A |d31| b_A (h + h_A)/2 = 7.1965e-4 N m / V
     model = sb.assemble(sb.paper_beam())
     B = model.actuator_matrix
     assert_allclose(np.abs(B[:, 1]).max(), 6.9e10 * 210e-12 * 0.0258 * (0.00285 + 0.001) / 2,

@@ -34,7 +34,7 @@ def _smax(S):
 
 
 def test_paper_weight_forces_a_nominal_peak_of_1000(one_mode):
-    """DESIGN.md: rate sensors give G(0) = 0, so S(0) = I and ||w_p S|| >= |w_p(0)| = 1000
+    """Errata: rate sensors give G(0) = 0, so S(0) = I and ||w_p S|| >= |w_p(0)| = 1000
     for every stabilizing controller; on the band up to 10 rad/s the peak is ~|w_p(j1)|."""
     model, _, K = one_mode
     up = sb.uncertain_plant(model, sb.ParametricUncertainty(stiffness=0.1))

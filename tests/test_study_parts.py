@@ -14,8 +14,8 @@ def _mag(tf, w):
     return abs(complex(tf(1j * w)))
 
 
-def test_paper_weight_has_the_values_design_md_derives():
-    # DESIGN.md: |w_p(0)| = 1000, a notch of 0.029 at sqrt(10), |w_p(j10)| = 0.13, -> 1
+def test_paper_weight_has_the_values_the_errata_derive():
+    # errata: |w_p(0)| = 1000, a notch of 0.029 at sqrt(10), |w_p(j10)| = 0.13, -> 1
     study = paper_study(weights=Weights(performance="paper"))
     wp = performance_weight(study, sb.assemble(study.beam))
     assert_allclose(_mag(wp, 0.0), 1000.0, rtol=1e-9)
@@ -55,3 +55,59 @@ def test_sensitivity_and_complementary_sensitivity_add_to_identity():
     assert np.all(c.S_max <= 1 + 1e-9)
     # S + T = I: sigma_max(T) <= 1 + sigma_max(S)
     assert np.all(c.T_max <= 1 + c.S_max + 1e-9)
+
+
+def test_assumptions_are_generated_from_the_study():
+    from dataclasses import replace
+
+    from smartbeam.study.spec import DVFDesign, HinfDesign, LoadCase, Uncertainty
+
+    s = paper_study()
+    base = s.assumptions()
+    assert any("u = 20 y" in a for a in base) and any("1e-5 m/V" in a for a in base)
+    s5 = replace(s, dvf=DVFDesign(gain=5))
+    text = " ".join(s5.assumptions())
+    assert "u = 5 y" in text and "u = 20 y" not in text
+    sv = replace(s, weights=replace(s.weights, voltage_weight=2e-6, sensor_noise=0.5))
+    text = " ".join(sv.assumptions())
+    assert "2e-6 m/V" in text and "1e-5 m/V" not in text and "0.5 V per patch" in text
+    assert "500 V costs as much as 1 mm" in text
+    su = replace(s, uncertainty=Uncertainty(mass=0.05, damping=0.2, stiffness=0.15))
+    assert "+-5 % mass, +-20 % damping, +-15 % stiffness" in " ".join(su.assumptions())
+    sh = replace(s, hinf=HinfDesign(backoff=1.2, setup="robust"))
+    hinf = [a for a in sh.assumptions() if a.startswith("H-infinity")]
+    assert len(hinf) == 1 and "1.2 times" in hinf[0] and "hinf.setup = 'robust'" in hinf[0]
+    assert "H2 plant's channels" not in hinf[0]
+    sl = replace(s, loads=(LoadCase("kick", "impulse", (("force", 3.0), ("duration", 2e-3))),))
+    loads = [a for a in sl.assumptions() if a.startswith("Kick")]
+    assert loads == ["Kick (impulse): 3 N at the free end for 2 ms (pulse length not in the "
+                     "paper)."]
+    assert not any(a.startswith(("Impulse", "Sinusoid", "White noise")) for a in sl.assumptions())
+
+
+def test_assumptions_constant_is_the_paper_studys():
+    from smartbeam.study.spec import ASSUMPTIONS
+
+    assert ASSUMPTIONS == paper_study().assumptions()
+    assert len(ASSUMPTIONS) == 16
+
+
+def test_library_errors_name_parameters_and_no_file_outside_the_project():
+    from pathlib import Path
+
+    from smartbeam.errors import ConfigError
+    from smartbeam.report.write import parse_formats
+    from smartbeam.sweep.run import run_sweep
+
+    with pytest.raises(ConfigError) as e:
+        run_sweep({"sweep": {"axes": {"uncertainty.stiffness": [0.1]}}}, None, workers=-1,
+                  point_function=lambda s: {}, progress=False)
+    assert e.value.field == "workers"
+    with pytest.raises(ConfigError) as e:
+        parse_formats("pdf")
+    assert e.value.field == "formats"
+    root = Path(__file__).resolve().parents[1]
+    files = [*(root / "src").rglob("*.py"), *(root / "docs").glob("*.md"), root / "README.md"]
+    assert [str(p) for p in files if "DESIGN.md" in p.read_text()] == []
+    assert [str(p) for p in (root / "src").rglob("*.py")
+            if 'ConfigError("--' in p.read_text() and p.name != "cli.py"] == []

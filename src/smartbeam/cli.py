@@ -102,7 +102,10 @@ def _cmd_run(args) -> int:
     from .report.write import parse_formats, write_outputs
     from .study.run import run_study
 
-    formats = parse_formats(args.format)
+    try:
+        formats = parse_formats(args.format)
+    except ConfigError as e:                       # the library names the parameter
+        raise ConfigError("--format", e.value, e.reason) from None
     if args.outdir is not None:
         check_outdir(args.outdir, args.force)          # fail before the work, not after
     if args.study is None:

@@ -8,7 +8,7 @@ from .spec import Material, PiezoMaterial, PiezoPatch, SmartBeam
 
 __all__ = ["paper_beam", "PAPER_TABLE_1"]
 
-#: Table 1 of the paper, SI units (density read as kg/m^3, see DESIGN.md).
+#: Table 1 of the paper, SI units (density read as kg/m^3: errata in docs/paper-reproduction.md).
 PAPER_TABLE_1 = {
     "length": 1.023,
     "width": 0.04995,

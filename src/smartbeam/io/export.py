@@ -172,9 +172,9 @@ def _xarray():
     try:
         import xarray
     except ImportError:
-        raise ConfigError("--format", "nc", "NetCDF output needs xarray (and netCDF4 or "
+        raise ConfigError("formats", "nc", "NetCDF output needs xarray (and netCDF4 or "
                           "scipy); install it with `pip install xarray netCDF4`, or leave "
-                          "nc out of --format") from None
+                          "nc out of the formats (--format of `smartbeam run`)") from None
     return xarray
 
 

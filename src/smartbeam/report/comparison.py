@@ -1,7 +1,7 @@
 """Paper versus this run: each number or claim of Stavroulakis et al. (2004) beside ours.
 
 Every row says what the paper reports, what this run computed, whether they agree and which
-assumption (``smartbeam.study.spec.ASSUMPTIONS``, ``docs/paper-reproduction.md``) explains a
+assumption (``Study.assumptions()``, ``docs/paper-reproduction.md``) explains a
 difference. Works on the ``summary.json`` dict, so the report and the file never disagree.
 """
 
@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+
+from ..study.spec import _piezo_texts
 
 __all__ = ["Row", "paper_comparison", "fmt", "get"]
 
@@ -85,18 +87,19 @@ def paper_comparison(summary: dict, result) -> list[Row]:
     """The rows of "Paper versus this run" (see module docstring)."""
     rows: list[Row] = []
     spec = result.study.beam
+    same = spec.n_elements == 4 and len(spec.patches) == 4
     rows.append(Row("Beam model", "Table 1 beam, 4 Euler\u2013Bernoulli elements, four "
                     "patch pairs", f"{spec.n_elements} {spec.theory} elements, "
-                    f"{len(spec.patches)} patch pairs", spec.n_elements == 4 and
-                    len(spec.patches) == 4, "Same model; density read as kg/m\u00b3 and patch "
-                    "width 0.0258 m as in Table 1 (assumptions)."))
+                    f"{len(spec.patches)} patch pairs", same,
+                    ("Same model. " if same else "") + " ".join(_piezo_texts(spec))))
     f = summary.get("natural_frequencies_hz") or []
     rows.append(Row("Natural frequencies", "not reported", fmt(f[:4], 4, "Hz"), None,
                     "Modes 5 and up of a 4-element mesh are mesh artefacts (see mesh "
                     "convergence); the truth model checks spillover."))
     rows.append(Row("H\u2082 controller", "designed (Figure 3), norm not reported",
                     f"\u2016T_zw\u2016\u2082 = {fmt(get(summary, 'h2.norm'))}", None,
-                    "Disturbances at every node, 1 mV sensor noise, voltage weight 2e-6 m/V "
+                    f"Disturbances at every node, {result.study.weights.sensor_noise:g} V "
+                    f"sensor noise, voltage weight {result.study.weights.voltage_weight:g} m/V "
                     "(not in the paper)."))
     rows.append(Row("H\u221e controller", "suboptimal (Eq. 3.30), \u03b3 not reported",
                     f"\u03b3 = {fmt(get(summary, 'hinf.gamma'))} "
@@ -107,10 +110,12 @@ def paper_comparison(summary: dict, result) -> list[Row]:
     margin = get(summary, "robust_stability.margin")
     lo = _num(margin[0]) if isinstance(margin, list) else math.nan
     ctrl = get(summary, "robust_stability.controller", "Hinf")
+    u = result.study.uncertainty
     rows.append(Row(f"Robust stability ({ctrl})", "\u03bc upper bound < 1 at every "
                     "frequency (Figure 18)", f"margin {fmt(margin)} (margin = 1/peak \u03bc)",
-                    None if math.isnan(lo) else lo > 1, "Uncertainty \u00b110 % mass, "
-                    "\u00b130 % damping, \u00b110 % stiffness (the paper gives no values)."))
+                    None if math.isnan(lo) else lo > 1, f"Uncertainty \u00b1{100 * u.mass:g} "
+                    f"% mass, \u00b1{100 * u.damping:g} % damping, \u00b1{100 * u.stiffness:g} % "
+                    "stiffness (the paper gives no values)."))
     unstr = get(summary, "robust_performance.unstructured_peak")
     rows.append(Row("Unstructured bound", "also below 1, but pessimistic (Figure 18)",
                     f"robust-performance \u03c3\u0304 peak {fmt(unstr)}", None,

@@ -28,7 +28,7 @@ def parse_formats(text: str) -> tuple[str, ...]:
     names = tuple(dict.fromkeys(s.strip().lower() for s in str(text).split(",") if s.strip()))
     bad = [n for n in names if n not in FORMATS]
     if bad or not names:
-        raise ConfigError("--format", text, f"must be a comma-separated list of {FORMATS}")
+        raise ConfigError("formats", text, f"must be a comma-separated list of {FORMATS}")
     return names
 
 

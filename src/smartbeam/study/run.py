@@ -18,7 +18,7 @@ from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
 from .mu_phase import mu_analyses
 from .result import Claim, LoadOutcome, SpilloverVerdict, StudyResult
-from .spec import ASSUMPTIONS, Study, paper_study
+from .spec import Study, paper_study
 
 __all__ = ["run_study"]
 
@@ -121,7 +121,8 @@ def _performance_claims(perf) -> list[Claim]:
         return [Claim("Hinf: nominal and robust performance (paper: 0.13 and 0.859)", False,
                       str(p) if p else "not computed")]
     why = ("" if p.nominal_peak < 1 else "; with the rate sensor S stays near 1 where the "
-           "loop gain is small, so a weight above 1 there cannot be met (DESIGN.md)")
+           "loop gain is small, so a weight above 1 there cannot be met (errata in "
+           "docs/paper-reproduction.md)")
     band = p.band_peaks or {}
     return [
         Claim("Hinf: nominal performance ||w_p S||_inf < 1 (paper: 0.13)",
@@ -230,5 +231,5 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         weight=weight, h2=designs["h2"], hinf=designs["hinf"], controllers=outcomes,
         robust_stability=rs, performance=perf, sensitivity=sens, sampling=samples,
         loads=loads, spillover=spill, claims=_claims((rs, loads, spill, outcomes, perf), study),
-        assumptions=ASSUMPTIONS, timings_s=dict(clock.timings),
+        assumptions=study.assumptions(), timings_s=dict(clock.timings),
         provenance=_provenance(study), errors=errors)

@@ -3,8 +3,9 @@
 The paper (Stavroulakis et al. 2004) fixes the beam (Table 1), the mesh (4 elements), the
 uncertainty structure, the performance weight (Eq. 3.26) and the voltage limit (+-500 V); it
 gives no damping, sensor gain, weights, noise levels, uncertainty percentages, load amplitudes,
-pulse lengths or frequencies. Every such value here is an explicit default and is listed in
-:data:`ASSUMPTIONS` (and in ``docs/paper-reproduction.md``).
+pulse lengths or frequencies. Every such value here is an explicit default; a study lists its
+own values in :meth:`Study.assumptions` (the paper study's are in
+``docs/paper-reproduction.md``).
 """
 
 from __future__ import annotations
@@ -51,7 +52,8 @@ class Weights:
     zeta = ``performance_damping``: |w_p| = k at w1, below 1 at DC and at high frequency, so
     |w_p S| < 1 asks for the sensitivity to be below 1/k around the first mode.
     ``performance = "paper"``: Eq. 3.26, (s^2 + 2 s + 10)/(s^2 + 70 s + 0.01), which no
-    stabilizing controller can meet with the paper's rate sensor (DESIGN.md).
+    stabilizing controller can meet with the paper's rate sensor (errata in
+    ``docs/paper-reproduction.md``).
     """
 
     performance: Literal["vibration", "paper"] = "vibration"
@@ -226,6 +228,25 @@ class Study:
         if len(set(names)) != len(names):
             raise ConfigError("loads", names, "load names must be unique")
 
+    def assumptions(self) -> tuple[str, ...]:
+        """The values the paper does not give, as this study sets them: one text each.
+
+        Generated from the study's fields (damping, sensor gain, piezo layers, uncertainty,
+        weights, designs, loads, simulation and analysis settings), so a changed study reports
+        its own values. Listed in every report and in ``summary.json`` (``assumptions``).
+
+        Examples
+        --------
+        >>> from dataclasses import replace
+        >>> s = paper_study()
+        >>> [a for a in s.assumptions() if a.startswith("Direct")][0][:47]
+        'Direct velocity feedback baseline: u = 20 y on '
+        >>> s5 = replace(s, dvf=DVFDesign(gain=5.0))
+        >>> [a for a in s5.assumptions() if a.startswith("Direct")][0][:46]
+        'Direct velocity feedback baseline: u = 5 y on '
+        """
+        return _assumption_texts(self)
+
 
 def paper_study(**changes) -> Study:
     """The paper's study with the documented defaults (the loads follow the beam's f1)."""
@@ -240,31 +261,179 @@ def paper_study(**changes) -> Study:
     return s
 
 
-ASSUMPTIONS = (
-    "Damping: Rayleigh, 1 % on modes 1 and 2 (the paper gives no damping).",
-    "Sensor: current amplifier gain G_S = 1e4 V/A (not in the paper).",
-    "Piezo layers: width 0.0258 m from Table 1 and the host's density, as the paper states.",
-    "Table 1's density 2712.6 'kg/m' is read as kg/m^3 (aluminium).",
-    "Uncertainty: +-10 % mass, +-30 % damping, +-10 % stiffness (the paper gives no values).",
-    "H2 plant (Figure 3): forces at every free node, unit-intensity sensor noise scaled to "
-    "1 V per patch, z = nodal displacements and 1e-5 m/V times the voltages (500 V costs as "
-    "much as 5 mm).",
-    "H-infinity plant: the H2 plant's channels, designed at 1.05 times the optimal gamma; "
-    "Figure 5's set-up (perturbation channels inside the objective, hinf.setup = 'robust') "
-    "treats the real parameters as a complex block and is far too conservative here "
-    "(gamma_opt ~ 5.6e2); robustness is certified by mu instead.",
-    "Performance weight: vibration-suppression band-pass 2*(s*w1)/(s^2 + s*w1 + w1^2) at the "
-    "first mode, not Eq. 3.26, which no stabilizing controller can meet with a rate sensor.",
-    "Direct velocity feedback baseline: u = 20 y on every patch (V per sensor volt; 50 makes "
-    "the sampled loop chatter at the limit).",
-    "Impulse: 7 N at the free end for 1 ms (pulse length not in the paper).",
-    "Sinusoid: 0.05 N on every node at the first natural frequency (amplitude and frequency "
-    "not in the paper).",
-    "Periodic impulse: 0.25 N half-sine pulses of 50 ms on every node every 0.4 s (shape not "
-    "defined in the paper).",
-    "Simulation: 5 s at dt = 0.2 ms (a 5 kHz controller sampling rate), controller "
-    "ZOH-discretized.",
-    "White noise: unit variance per step on every node, held over the step, seed 0.",
-    "Truth model for spillover: 64 elements, same damping model.",
-    "mu-analysis runs on the design model (4 elements), as in the paper.",
-)
+def __getattr__(name):
+    # ASSUMPTIONS (the paper study's assumption texts) is kept for backward compatibility; it
+    # is computed on first use because it needs the beam's first natural frequency
+    if name == "ASSUMPTIONS":
+        global ASSUMPTIONS
+        ASSUMPTIONS = paper_study().assumptions()
+        return ASSUMPTIONS
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+# -- assumption texts (Study.assumptions) -------------------------------------------------------
+
+def _g(x: float) -> str:
+    """Short number: 0.05, 3.311, 2712.6, 1e4, 1e-5."""
+    x = float(x)
+    if x != 0 and (abs(x) >= 1e4 or abs(x) < 1e-3):
+        m, e = f"{x:.5e}".split("e")
+        return f"{m.rstrip('0').rstrip('.')}e{int(e)}"
+    return f"{x:.6g}"
+
+
+def _seconds(t: float) -> str:
+    """0.001 -> "1 ms", 0.4 -> "0.4 s"."""
+    return f"{_g(1e3 * t)} ms" if t < 0.1 else f"{_g(t)} s"
+
+
+def _pct(x: float) -> str:
+    return f"{100 * x:.4g} %"
+
+
+def _damping_text(d) -> str:
+    from ..beam.spec import ModalDamping
+
+    if isinstance(d, ModalDamping):
+        r = d.ratios
+        if len(r) == 1:
+            return f"Damping: modal, {_pct(r[0])} on every mode (the paper gives no damping)."
+        each = ", ".join(f"{_pct(z)} on mode {i + 1}" for i, z in enumerate(r))
+        return (f"Damping: modal, {each} and {_pct(r[-1])} on the higher modes (the paper "
+                "gives no damping).")
+    (z1, z2), (m1, m2) = d.ratios, d.modes
+    on = (f"{_pct(z1)} on modes {m1} and {m2}" if z1 == z2 else
+          f"{_pct(z1)} on mode {m1} and {_pct(z2)} on mode {m2}")
+    return f"Damping: Rayleigh, {on} (the paper gives no damping)."
+
+
+def _piezo_texts(beam) -> list[str]:
+    from ..beam.paper import PAPER_TABLE_1 as T
+
+    out = []
+    if beam.piezo is not None and beam.patches:
+        widths = sorted({p.width for p in beam.patches})
+        w = (f"width {_g(widths[0])} m" if len(widths) == 1 else
+             "widths " + ", ".join(f"{_g(x)}" for x in widths) + " m")
+        w += (" from Table 1" if widths == [T["piezo_width"]] else
+              f" (Table 1: {_g(T['piezo_width'])} m)")
+        dens = ("the host's density, as the paper states" if beam.piezo.density ==
+                beam.material.density else f"density {_g(beam.piezo.density)} kg/m^3 (the "
+                "paper assumes the host's)")
+        out.append(f"Piezo layers: {w} and {dens}.")
+    if beam.material.density == T["density"]:
+        out.append(f"Table 1's density {_g(T['density'])} 'kg/m' is read as kg/m^3 "
+                   "(aluminium).")
+    else:
+        out.append(f"Host density {_g(beam.material.density)} kg/m^3 (Table 1: "
+                   f"{_g(T['density'])}, read as kg/m^3).")
+    return out
+
+
+def _nodes_text(nodes, boundary: str) -> str:
+    if nodes == "all":
+        return "every node"
+    nodes = (nodes,) if isinstance(nodes, int) else tuple(nodes)
+    if nodes == (-1,):
+        return "the free end" if boundary == "clamped-free" else "the last node"
+    return ("node " if len(nodes) == 1 else "nodes ") + ", ".join(str(n) for n in nodes)
+
+
+def _first_frequency(beam) -> float | None:
+    try:
+        from ..beam.assembly import assemble
+
+        return float(assemble(beam).natural_frequencies(1)[0])
+    except Exception:  # noqa: BLE001 - only loses a note in a text
+        return None
+
+
+def _load_text(case: LoadCase, beam, f1) -> str:
+    label = case.name.replace("_", " ").capitalize()
+    if case.name.replace("_", "-") != case.kind:
+        label += f" ({case.kind})"
+    try:
+        load = case.build()
+    except ConfigError:
+        return f"{label}: {dict(case.params)} (not in the paper)."
+    where = _nodes_text(getattr(load, "node", getattr(load, "nodes", "all")), beam.boundary)
+    if case.kind == "impulse":
+        return (f"{label}: {_g(load.force)} N at {where} for {_seconds(load.duration)} (pulse "
+                "length not in the paper).")
+    if case.kind == "sinusoid":
+        f = float(load.frequency)
+        first = (", the first natural frequency" if f1 is not None and
+                 abs(f - f1) <= 1e-6 * f1 else "")
+        return (f"{label}: {_g(load.amplitude)} N on {where} at {_g(f)} Hz{first} (amplitude "
+                "and frequency not in the paper).")
+    if case.kind == "periodic-impulse":
+        return (f"{label}: {_g(load.amplitude)} N half-sine pulses of "
+                f"{_seconds(load.duration)} on {where} every {_seconds(load.period)} (shape "
+                "not defined in the paper).")
+    var = ("unit variance" if load.intensity == 1 else
+           f"variance {_g(load.intensity)} N^2")
+    return f"{label}: {var} per step on {where}, held over the step, seed {load.seed}."
+
+
+def _design_texts(study: Study) -> list[str]:
+    w, h, a = study.weights, study.hinf, study.analysis
+    cost = w.voltage_weight * a.voltage_limit
+    out = [f"H2 plant (Figure 3): forces at every free node, unit-intensity sensor noise scaled "
+           f"to {_g(w.sensor_noise)} V per patch, z = nodal displacements and "
+           f"{_g(w.voltage_weight)} m/V times the voltages ({_g(a.voltage_limit)} V costs as "
+           f"much as {_g(1e3 * cost)} mm)"
+           + ("." if study.h2.enabled else "; the H2 design is disabled.")]
+    if not h.enabled:
+        out.append("H-infinity design: disabled.")
+    elif h.setup == "nominal":
+        out.append(f"H-infinity plant: the H2 plant's channels, designed at {_g(h.backoff)} "
+                   "times the optimal gamma; Figure 5's set-up (perturbation channels inside "
+                   "the objective, hinf.setup = 'robust') treats the real parameters as a "
+                   "complex block and is far too conservative for the paper's study "
+                   "(gamma_opt ~ 5.6e2); robustness is certified by mu instead.")
+    else:
+        out.append(f"H-infinity plant: Figure 5's set-up (perturbation channels inside the "
+                   f"objective, hinf.setup = 'robust'), designed at {_g(h.backoff)} times the "
+                   "optimal gamma; it treats the real parameters as an unstructured complex "
+                   "block (small gain), which is conservative; robustness is also certified "
+                   "by mu.")
+    if w.performance == "paper":
+        out.append("Performance weight: the paper's Eq. 3.26, (s^2 + 2 s + 10)/(s^2 + 70 s + "
+                   "0.01), which no stabilizing controller can meet with a rate sensor "
+                   "(errata in docs/paper-reproduction.md).")
+    else:
+        k, z = w.performance_gain, w.performance_damping
+        out.append(f"Performance weight: vibration-suppression band-pass {_g(k)}*(2*{_g(z)}*s*w1)"
+                   f"/(s^2 + 2*{_g(z)}*s*w1 + w1^2) at the first mode (gain {_g(k)} at w1), "
+                   "not Eq. 3.26, which no stabilizing controller can meet with a rate sensor.")
+    out.append(f"Direct velocity feedback baseline: u = {_g(study.dvf.gain)} y on every patch "
+               "(V per sensor volt; on the paper's beam 50 makes the sampled loop chatter at "
+               "the limit)." if study.dvf.enabled else
+               "Direct velocity feedback baseline: disabled.")
+    return out
+
+
+def _assumption_texts(study: Study) -> tuple[str, ...]:
+    b, u, a = study.beam, study.uncertainty, study.analysis
+    out = [_damping_text(b.damping),
+           f"Sensor: current amplifier gain G_S = {_g(b.sensor_gain)} V/A (not in the paper).",
+           *_piezo_texts(b),
+           f"Uncertainty: +-{_pct(u.mass)} mass, +-{_pct(u.damping)} damping, "
+           f"+-{_pct(u.stiffness)} stiffness (the paper gives no values).",
+           *_design_texts(study)]
+    f1 = _first_frequency(b) if any(c.kind == "sinusoid" for c in study.loads) else None
+    out += [_load_text(c, b, f1) for c in study.loads]
+    if a.dt is None:
+        out.append(f"Simulation: {_g(a.t_end)} s with an automatic step, controller "
+                   "ZOH-discretized.")
+    else:
+        out.append(f"Simulation: {_g(a.t_end)} s at dt = {_g(1e3 * a.dt)} ms (a "
+                   f"{_g(1e-3 / a.dt)} kHz controller sampling rate), controller "
+                   "ZOH-discretized.")
+    if a.voltage_limit != 500.0:
+        out.append(f"Actuator voltage limit +-{_g(a.voltage_limit)} V (the paper: +-500 V).")
+    out += [f"Truth model for spillover: {a.truth_elements} elements, same damping model.",
+            f"mu-analysis runs on the design model ({b.n_elements} elements), as in the paper."
+            if b.n_elements == 4 else f"mu-analysis runs on the design model ({b.n_elements} "
+            "elements; the paper's has 4)."]
+    return tuple(out)

@@ -44,6 +44,8 @@ def _cmd_sweep(args) -> int:
     if args.scheduler is not None and "://" not in args.scheduler:
         raise ConfigError("--scheduler", args.scheduler, "must be a scheduler address such "
                           "as tcp://HOST:8786")
+    if args.workers is not None and args.workers < 0:
+        raise ConfigError("--workers", args.workers, "must be an integer >= 0 (0: serial)")
     spec = load_sweep(args.sweep)
     out = Path(args.output) if args.output else default_output(args.sweep)
     where = (f"scheduler {args.scheduler}" if args.scheduler else "this process"

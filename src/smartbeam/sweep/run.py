@@ -271,7 +271,7 @@ def run_sweep(sweep_spec, client=None, *, out=None, workers=None, restart=False,
     spec = _as_spec(sweep_spec)
     if workers is not None and (isinstance(workers, bool) or not isinstance(workers, int)
                                 or workers < 0):
-        raise ConfigError("--workers", workers, "must be an integer >= 0 (0: serial)")
+        raise ConfigError("workers", workers, "must be an integer >= 0 (0: serial)")
     store = PointStore(spec, out, restart=restart)
     todo = store.todo(retry_failed)
     if todo:

@@ -17,7 +17,8 @@ with cross terms kept (Zhou, Doyle & Glover 1996, sec. 14.5, Thm. 14.7):
 .. math:: \|T_{zw}\|_2^2 = \|G_c B_1\|_2^2 + \|F G_f\|_2^2
           = \mathrm{tr}(B_1^T X B_1) + \mathrm{tr}(F Y F^T)
 
-(normalized F). The paper's Eq. 3.9 is not this formula (see DESIGN.md).
+(normalized F). The paper's Eq. 3.9 is not this formula (errata in
+``docs/paper-reproduction.md``).
 """
 
 from __future__ import annotations
