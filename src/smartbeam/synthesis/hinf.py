@@ -192,6 +192,13 @@ def hinfsyn(P, nmeas=None, ncon=None, gamma=None, rtol=1e-4, regularize=False, b
     ConvergenceError
         The iteration reached ``max_iter`` / ``max_time``, or no level could be certified.
 
+    Notes
+    -----
+    An optimal controller is fragile: use ``backoff`` (e.g. 1.05) for a controller that is
+    meant to be used. On the paper's beam (``sb.plant(model)``, the study's default
+    uncertainty) the controller at gamma_opt has a robust-stability margin of only 0.15
+    (``sb.robstab``), the one at 1.05 gamma_opt 3.1, for a 3 % higher achieved norm.
+
     Examples
     --------
     Zhou, Doyle & Glover, Example 19.1 (gamma_opt = 2 + sqrt(6) = 4.4495):
