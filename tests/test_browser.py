@@ -76,6 +76,20 @@ def test_report_loads_in_chromium_with_every_image_and_no_console_errors(report,
             "const s = document.querySelector('section'); return [s.id, "
             "s.querySelectorAll('table tbody tr').length];")
         assert first[0] == "summary" and first[1] >= 10            # summary table first
+        # the wide figures use the text column, shown unscaled (no blurry upscaling)
+        col, figs = driver.execute_script(
+            "const b = document.body, cs = getComputedStyle(b);"
+            "const col = b.clientWidth - parseFloat(cs.paddingLeft) - parseFloat(cs.paddingRight);"
+            "return [col, Array.from(document.querySelectorAll("
+            "'figure[id^=\"fig-nodes_\"] img, #fig-mu img, #fig-sensitivity img'))"
+            ".map(i => [i.parentElement.id, i.getBoundingClientRect().width, i.naturalWidth])];")
+        assert len(figs) >= 3, figs
+        for name, shown, natural in figs:
+            assert shown > 0.6 * col, (name, shown, col)
+            assert shown <= natural + 2, (name, shown, natural)
+        captions = driver.execute_script(
+            "return Array.from(document.querySelectorAll('figcaption')).map(c => c.textContent);")
+        assert all(c.startswith(f"Figure {i}.") for i, c in enumerate(captions, 1)), captions
         errors = [e for e in driver.get_log("browser") if e.get("level") == "SEVERE"]
         assert errors == []
         shot = tmp_path / "report.png"

@@ -189,6 +189,26 @@ def test_report_has_summary_first_every_section_and_only_embedded_images(result)
     assert "0.859" in page and "0.13" in page            # the paper's numbers, beside ours
 
 
+def test_every_figure_is_numbered_and_the_hinf_text_follows_the_setup(result):
+    from smartbeam.report.html import render_html
+    from smartbeam.report.study_figures import study_figures
+
+    figs = study_figures(result)
+    page = render_html(result, result.summary(), figs)
+    nums = re.findall(r"<figcaption><b>Figure (\d+)\.</b>", page)
+    assert nums == [str(i) for i in range(1, len(figs) + 1)]
+    assert "The paper's Figure 18." in page and "The paper's Figures 13 and 17." in page
+    hinf = re.search(r'<section id="hinf">.*?</section>', page, re.S).group(0)
+    assert result.study.hinf.setup == "nominal"
+    assert 'hinf.setup = "nominal"' in hinf and "not on the paper's Figure 5" in hinf
+    robust = replace(result, study=replace(result.study, hinf=replace(result.study.hinf,
+                                                                      setup="robust")))
+    hinf = re.search(r'<section id="hinf">.*?</section>',
+                     render_html(robust, result.summary(), ()), re.S).group(0)
+    assert "on the plant of the paper's Figure 5" in hinf and 'setup = "robust"' in hinf
+    assert 'setup = "nominal"' not in hinf and "H\u2082 problem's channels" not in hinf
+
+
 def test_report_says_which_design_failed(result):
     from smartbeam.report.html import render_html
 

@@ -46,7 +46,7 @@ def test_run_writes_every_default_output(study_toml, tmp_path, stubs, capsys):
     for path in SUMMARY_PATHS:
         _get(data, path)
     pngs = sorted(p.stem for p in (out / "figures").glob("*.png"))
-    assert pngs == sorted(p.stem for p in (out / "figures").glob("*.svg"))
+    assert pngs and not list((out / "figures").glob("*.svg"))        # the report uses PNG
     assert pngs.count("tip_impulse") == 1
     assert (out / "report.html").read_text().count("data:image/png;base64,") == len(pngs)
     assert [p.name for p in tmp_path.iterdir()] == ["out"]      # no temporary folder left

@@ -18,9 +18,12 @@ import numpy as np
 __all__ = ["decimate", "plot_node_responses", "plot_tip_response", "plot_voltages",
            "plot_mu", "plot_weighted_sensitivity", "plot_sensitivity", "plot_performance",
            "plot_mesh_convergence", "plot_closed_loop_damping", "plot_load_summary",
-           "new_figure", "DPI", "MAX_POINTS"]
+           "new_figure", "DPI", "TEXT_WIDTH", "MAX_POINTS"]
 
-DPI = 80
+#: width (inches) of a figure that spans the report's text column: 1035 px at DPI, so with its
+#: 1 px border it fits the 1040 px column (report.html's body max-width) unscaled
+TEXT_WIDTH = 8.63
+DPI = 120
 MAX_POINTS = 1200            # points per decimated line (min/max pairs over 600 buckets)
 FREE = {"color": "0.35", "linestyle": ":", "linewidth": 1.1}
 CONTROLLED = {"color": "#1f5fa8", "linestyle": "-", "linewidth": 0.9}
@@ -30,22 +33,26 @@ _COLORS = {"none": "0.45", "DVF": "#7a7a00", "H2": "#1f5fa8", "Hinf": "#c0392b"}
 _LABELS = {"none": "free", "DVF": "DVF", "H2": "H$_2$", "Hinf": "H$_\\infty$"}
 
 
-def new_figure(nrows: int = 1, ncols: int = 1, size=(6.4, 3.2), sharex: bool = True):
-    """A fresh Agg-rendered Figure (not registered with pyplot) and its axes array."""
+def new_figure(nrows: int = 1, ncols: int = 1, size=(6.4, 3.2), sharex: bool = True, *,
+               right: float = 0.12):
+    """A fresh Agg-rendered Figure (not registered with pyplot) and its axes array.
+
+    ``right``: right margin in inches (room for a legend beside the axes).
+    """
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=size, dpi=DPI)
     axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
-    _layout(fig, nrows, ncols)
+    _layout(fig, nrows, ncols, right)
     for ax in axes.flat:
         _style(ax)
     return fig, axes
 
 
-def _layout(fig, nrows: int, ncols: int):
+def _layout(fig, nrows: int, ncols: int, right: float = 0.12):
     """Fixed margins in inches (constrained layout costs a second per figure)."""
     w, h = fig.get_size_inches()
-    left, right, bottom, top = 0.62, 0.12, 0.42, 0.24
+    left, bottom, top = 0.62, 0.42, 0.24
     gap_w, gap_h = 0.62, 0.34
     fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
                         wspace=gap_w * ncols / max(w - left - right - gap_w * (ncols - 1), 1e-3),
@@ -85,10 +92,10 @@ def _few_ticks(ax):
     ax.yaxis.set_major_locator(MaxNLocator(nbins=4))
 
 
-def _axes(axes, nrows, ncols, size):
+def _axes(axes, nrows, ncols, size, right=0.12):
     """Given axes (any array-like of nrows*ncols Axes) or None -> (fig, 2-D array)."""
     if axes is None:
-        return new_figure(nrows, ncols, size)
+        return new_figure(nrows, ncols, size, right=right)
     arr = np.asarray(axes, dtype=object).reshape(nrows, ncols)
     for ax in arr.flat:
         _style(ax)
@@ -181,7 +188,7 @@ def plot_node_responses(free, controlled, *, label: str = "H2", axes=None, nodes
     """
     nodes = _active_nodes(free, controlled) if nodes is None else list(nodes)
     n = max(len(nodes), 1)
-    fig, ax = _axes(axes, n, 2, (7.0, 1.25 * n + 0.6))
+    fig, ax = _axes(axes, n, 2, (TEXT_WIDTH, 1.35 * n + 0.6))
     name = _LABELS.get(label, label)
     for row, node in enumerate(nodes):
         for col, q in enumerate(("displacement", "rotation")):
@@ -216,7 +223,7 @@ def plot_tip_response(free, controlled, *, label: str = "H2", axes=None,
     matplotlib.figure.Figure
     """
     q = tuple(quantities)
-    fig, ax = _axes(axes, 1, len(q), (3.4 * len(q), 2.4))
+    fig, ax = _axes(axes, 1, len(q), (TEXT_WIDTH / 2 * len(q), 2.4))
     node = free.tip_node
     name = _LABELS.get(label, label)
     for col, quantity in enumerate(q):
@@ -248,7 +255,8 @@ def plot_voltages(results: dict, *, limit: float | None = None, axes=None):
     matplotlib.figure.Figure
     """
     names = list(results)
-    fig, ax = _axes(axes, max(len(names), 1), 1, (7.0, 1.5 * max(len(names), 1) + 0.5))
+    fig, ax = _axes(axes, max(len(names), 1), 1, (TEXT_WIDTH, 1.5 * max(len(names), 1) + 0.5),
+                    right=0.9)
     for row, name in enumerate(names):
         r, a = results[name], ax[row, 0]
         lim = r.voltage_limit if limit is None else limit
@@ -265,7 +273,9 @@ def plot_voltages(results: dict, *, limit: float | None = None, axes=None):
         _title(a, f"{_LABELS.get(name, name)}: commanded peak {cmd:.3g} V, saturated "
                     f"{100 * r.saturated_fraction:.3g} % of samples")
     ax[-1, 0].set_xlabel("time (s)", fontsize=_FONT)
-    _top_legend(ax[0, 0], ncol=4)
+    # beside the first axes, not above them: the title takes the line above
+    ax[0, 0].legend(fontsize=_FONT - 1, loc="upper left", bbox_to_anchor=(1.01, 1.0),
+                    frameon=False, borderaxespad=0.0, handlelength=1.6)
     return fig
 
 

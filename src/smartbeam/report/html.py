@@ -28,8 +28,9 @@ border-top:1px solid #ddd}h3{font-size:16px;margin:20px 0 6px}
 table{border-collapse:collapse;margin:8px 0 14px;font-size:14px;width:100%}
 th,td{border-bottom:1px solid #e3e3e3;padding:4px 8px;text-align:left;vertical-align:top}
 th{background:#f6f6f6;font-weight:600}td.n{font-variant-numeric:tabular-nums;
-white-space:nowrap}figure{margin:14px 0 22px}figure img{max-width:100%;height:auto;
-border:1px solid #eee}figcaption{font-size:13px;color:#444;margin-top:4px}
+white-space:nowrap}figure{margin:14px 0 22px}figure img{display:block;max-width:100%;
+height:auto;border:1px solid #eee;box-sizing:border-box}
+figcaption{font-size:13px;color:#444;margin-top:4px}
 .yes{color:#1b7f3b;font-weight:600}.no{color:#b3261e;font-weight:600}.na{color:#777}
 nav{font-size:13px;margin:10px 0 0}nav a{margin-right:12px;color:#1f5fa8}
 code{font-size:13px;background:#f4f4f4;padding:0 3px}small{color:#666}
@@ -74,11 +75,14 @@ def _table(header, rows, numeric=()) -> str:
     return f"<table><thead><tr>{h}</tr></thead><tbody>{''.join(body)}</tbody></table>"
 
 
-def _figure(entry, png: bytes) -> str:
+def _figure(entry, png: bytes, number: int) -> str:
+    """One numbered figure; the paper's figure number, when it has one, follows the caption."""
     data = base64.b64encode(png).decode("ascii")
+    paper = f" The paper's {_e(entry.paper)}." if getattr(entry, "paper", "") else ""
     return (f'<figure id="fig-{_e(entry.name)}"><img alt="{_e(entry.caption)}" '
-            f'src="data:image/png;base64,{data}"><figcaption>{_e(entry.caption)} '
-            f'<small>(figures/{_e(entry.name)}.png)</small></figcaption></figure>')
+            f'src="data:image/png;base64,{data}"><figcaption><b>Figure {number}.</b> '
+            f"{_e(entry.caption)}{paper} <small>(figures/{_e(entry.name)}.png)</small>"
+            "</figcaption></figure>")
 
 
 def _summary_rows(s: dict, result) -> list:
@@ -177,7 +181,8 @@ def _design_body(s, result, name, figs) -> str:
     if name == "H2":
         lines = [("\u2016T_zw\u2016\u2082 (optimal)", fmt(get(s, "h2.norm"))),
                  ("\u2016T_zw\u2016\u2082 (recomputed)", fmt(get(s, "h2.achieved")))]
-        text = ("<p>H\u2082 (LQG) controller on the generalized plant of Figure 3: forces at "
+        text = ("<p>H\u2082 (LQG) controller on the generalized plant of the paper's Figure 3: "
+                "forces at "
                 "every free node and sensor noise in, nodal displacements and weighted "
                 "voltages out. Positive feedback u = K y.</p>")
     else:
@@ -186,8 +191,8 @@ def _design_body(s, result, name, figs) -> str:
                  ("\u03b3 design", fmt(get(s, "hinf.gamma"))),
                  ("\u2016T_zw\u2016\u221e achieved", fmt(get(s, "hinf.achieved")))]
         text = (f"<p>Suboptimal H\u221e controller (Eq. 3.30) at {result.study.hinf.backoff:g} "
-                "times the optimal \u03b3, on the plant of Figure 5. Positive feedback "
-                "u = K y.</p>")
+                f"times the optimal \u03b3, {_hinf_plant_text(result.study.hinf.setup)} "
+                "Positive feedback u = K y.</p>")
     lines += [("order", fmt(c.get("order"))), ("nominal closed loop stable",
                                               fmt(c.get("stable"))),
               ("closed-loop \u2016T_zw\u2016\u2082, \u2016T_zw\u2016\u221e",
@@ -199,6 +204,19 @@ def _design_body(s, result, name, figs) -> str:
     return (text + _table(["quantity", "value"], [(_e(a), _e(b)) for a, b in lines],
                           numeric=(1,)) + "<h3>Closed-loop modes</h3>" + mt
             + (figs("design") if name == "Hinf" else ""))
+
+
+def _hinf_plant_text(setup: str) -> str:
+    """Which plant the H-infinity design used (``hinf.setup``)."""
+    if setup == "robust":
+        return ("on the plant of the paper's Figure 5: the perturbation channels "
+                "u<sub>\u0394</sub> \u2192 y<sub>\u0394</sub> are inside the objective "
+                '(<code>hinf.setup = "robust"</code>), which treats the real parameters as an '
+                "unstructured complex block.")
+    return ("on the H\u2082 problem's channels (forces at every free node and sensor noise in, "
+            "nodal displacements and weighted voltages out; "
+            '<code>hinf.setup = "nominal"</code>), not on the paper\'s Figure 5; robustness is '
+            "certified by \u03bc below.")
 
 
 def _robust_body(s, result, figs) -> str:
@@ -311,6 +329,7 @@ def render_html(result, summary: dict, figures=(), pngs=None) -> str:
         PNG of each figure by name (rendered here when missing).
     """
     pngs = dict(pngs or {})
+    count = [0]                       # figures are numbered in the order they appear
 
     def figs(section, load=...):
         out = []
@@ -318,7 +337,8 @@ def render_html(result, summary: dict, figures=(), pngs=None) -> str:
             if entry.section != section or (load is not ... and entry.load != load):
                 continue
             png = pngs.get(entry.name) or figure_png(entry.figure)
-            out.append(_figure(entry, png))
+            count[0] += 1
+            out.append(_figure(entry, png, count[0]))
         return "".join(out)
 
     s = summary

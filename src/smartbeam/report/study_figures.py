@@ -2,7 +2,9 @@
 
 :func:`study_figures` returns :class:`FigureEntry` objects (a matplotlib Figure plus the
 section and caption it belongs to); :mod:`smartbeam.report.html` embeds them, and
-``smartbeam run`` also writes each as ``figures/<name>.png`` and ``.svg``.
+``smartbeam run`` also writes each as ``figures/<name>.png`` (and ``.svg`` with
+``write_outputs(..., svg=True)``). The report numbers the figures in order; ``paper`` names
+the paper's figure(s) an entry corresponds to.
 """
 
 from __future__ import annotations
@@ -33,15 +35,18 @@ class FigureEntry:
     caption: str
     figure: Any          # matplotlib.figure.Figure
     load: str | None = None
+    paper: str = ""      # the paper's figure(s), e.g. "Figure 18"; "" when the paper has none
 
 
 def _ok(x) -> bool:
     return x is not None and not isinstance(x, str)
 
 
-def _panels(items: dict, size_per=(3.6, 2.7)):
+def _panels(items: dict, height=3.0):
+    """One panel per item side by side, the row as wide as the report's text."""
     n = max(len(items), 1)
-    fig, axes = F.new_figure(1, n, (size_per[0] * n, size_per[1]), sharex=False)
+    width = F.TEXT_WIDTH if n > 1 else F.TEXT_WIDTH * 0.6
+    fig, axes = F.new_figure(1, n, (width, height), sharex=False)
     return fig, axes[0]
 
 
@@ -73,9 +78,10 @@ def _robustness_figures(result):
     for ax, (name, m) in zip(axes, rs.items(), strict=True):
         F.plot_mu(m.omega, m.mu_upper, m.mu_lower, m.sigma_max, ax=ax,
                   title=f"{_NAMES.get(name, name)}: robust stability")
-    return [FigureEntry("mu", "robustness", "Figure 18: \u03bc\u0394 upper bound (dashed), lower "
+    return [FigureEntry("mu", "robustness", "\u03bc\u0394 upper bound (dashed), lower "
                         "bound (dotted) and the unstructured bound \u03c3\u0304 (solid) of the "
-                        "closed loop's \u0394 channels; below 1 means robustly stable.", fig)]
+                        "closed loop's \u0394 channels; below 1 means robustly stable.", fig,
+                        paper="Figure 18")]
 
 
 def _performance_figures(result):
@@ -87,18 +93,18 @@ def _performance_figures(result):
         for ax, (name, s) in zip(axes, sens.items(), strict=True):
             F.plot_weighted_sensitivity(s.omega, s.S_max, s.inv_weight, ax=ax, label=name,
                                         band=band)
-        out.append(FigureEntry("weighted_sensitivity", "performance", "Figure 19: largest "
+        out.append(FigureEntry("weighted_sensitivity", "performance", "Largest "
                                "singular value of the sensitivity S (solid) and the inverse "
                                "performance weight 1/|w\u209a| (dashed); shaded: the band "
-                               f"{band[0]:g}\u2013{band[1]:g} rad/s.", fig))
+                               f"{band[0]:g}\u2013{band[1]:g} rad/s.", fig, paper="Figure 19"))
         fig, axes = _panels(sens)
         for ax, (name, s) in zip(axes, sens.items(), strict=True):
             F.plot_sensitivity(s.omega, s.S_max, s.T_max, S_min=s.S_min, T_min=s.T_min, ax=ax,
                                label=name)
-        out.append(FigureEntry("sensitivity", "performance", "Figure 20: singular values of "
+        out.append(FigureEntry("sensitivity", "performance", "Singular values of "
                                "the sensitivity S (solid) and the complementary sensitivity "
                                "T = I \u2212 S (dashed) at the plant output; thin: smallest.",
-                               fig))
+                               fig, paper="Figure 20"))
     perf = {k: v for k, v in result.performance.items() if _ok(v)}
     if perf:
         fig, axes = _panels(perf)
@@ -124,23 +130,24 @@ def _time_figures(result):
         ctrls = [c for c in TIME_CONTROLLERS if c in per]
         for c in ctrls:
             fig = F.plot_node_responses(free.result, per[c].result, label=c)
-            paper = f"Figure {nums[0]}: " if nums and c == "H2" else ""
-            out.append(FigureEntry(f"nodes_{lname}_{c}", "time", f"{paper}displacement and "
+            paper = f"Figure {nums[0]}" if nums and c == "H2" else ""
+            out.append(FigureEntry(f"nodes_{lname}_{c}", "time", "Displacement and "
                                    f"rotation of every node under the {_load(lname)} load, free "
-                                   f"beam (dotted) and {_NAMES.get(c, c)} (solid).", fig, lname))
+                                   f"beam (dotted) and {_NAMES.get(c, c)} (solid).", fig, lname,
+                                   paper))
         if ctrls:
-            fig, axes = F.new_figure(len(ctrls), 2, (7.0, 1.9 * len(ctrls) + 0.5))
+            fig, axes = F.new_figure(len(ctrls), 2, (F.TEXT_WIDTH, 1.9 * len(ctrls) + 0.5))
             for row, c in enumerate(ctrls):
                 F.plot_tip_response(free.result, per[c].result, label=c, axes=axes[row])
                 F._title(axes[row, 0], _NAMES.get(c, c))
             refs = []
             if nums:
-                refs = [f"Figure {n}" for n, c in ((nums[1], "H2"), (nums[2], "Hinf"))
-                        if c in ctrls]
-            out.append(FigureEntry(f"tip_{lname}", "time", f"{' and '.join(refs)}"
-                                   f"{': ' if refs else ''}the free end under the "
+                refs = [str(n) for n, c in ((nums[1], "H2"), (nums[2], "Hinf")) if c in ctrls]
+            paper = ("Figures " + " and ".join(refs) if len(refs) > 1 else
+                     f"Figure {refs[0]}" if refs else "")
+            out.append(FigureEntry(f"tip_{lname}", "time", "The free end under the "
                                    f"{_load(lname)} load, free (dotted) and controlled (solid).",
-                                   fig, lname))
+                                   fig, lname, paper))
         vctrls = {c: per[c].result for c in ("H2", "Hinf", "DVF") if c in per}
         if vctrls:
             fig = F.plot_voltages(vctrls, limit=result.study.analysis.voltage_limit)

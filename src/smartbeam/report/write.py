@@ -61,7 +61,7 @@ def _report(result, folder: Path, summary: dict, svg: bool, progress, timings) -
     return written
 
 
-def write_outputs(result, folder, formats=DEFAULT_FORMATS, *, svg: bool = True, progress=None
+def write_outputs(result, folder, formats=DEFAULT_FORMATS, *, svg: bool = False, progress=None
                   ) -> dict:
     """Write ``result`` (a StudyResult) into ``folder`` in the given formats.
 
@@ -71,7 +71,8 @@ def write_outputs(result, folder, formats=DEFAULT_FORMATS, *, svg: bool = True, 
     folder : path
         An existing folder.
     formats : sequence of {"html", "mat", "json", "nc"}
-        ``html``: report.html plus figures/*.png (and *.svg when ``svg``); ``json``:
+        ``html``: report.html plus figures/*.png (the report embeds the PNGs; *.svg as well
+        when ``svg``, off by default: it adds about a third to the figure time); ``json``:
         summary.json; ``mat``: results.mat; ``nc``: results.nc (needs xarray). study.toml
         (the study as run) is always written.
     progress : callable, optional
