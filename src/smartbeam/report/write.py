@@ -72,7 +72,7 @@ def write_outputs(result, folder, formats=DEFAULT_FORMATS, *, svg: bool = False,
         An existing folder.
     formats : sequence of {"html", "mat", "json", "nc"}
         ``html``: report.html plus figures/*.png (the report embeds the PNGs; *.svg as well
-        when ``svg``, off by default: it adds about a third to the figure time); ``json``:
+        when ``svg``, off by default: it adds 20-35 % to the figure time); ``json``:
         summary.json; ``mat``: results.mat; ``nc``: results.nc (needs xarray). study.toml
         (the study as run) is always written.
     progress : callable, optional
