@@ -6,10 +6,13 @@ whatever folder it is given, so a caller that wants atomicity passes the tempora
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import time
 from pathlib import Path
 
+from .._cores import usable_cores
 from ..errors import ConfigError
+from .html import figure_png
 
 __all__ = ["write_outputs", "FORMATS", "DEFAULT_FORMATS", "parse_formats"]
 
@@ -32,9 +35,33 @@ def parse_formats(text: str) -> tuple[str, ...]:
     return names
 
 
+#: the figures being rendered by forked workers (read by :func:`_render_one` in the children)
+_PENDING: list = []
+
+
+def _render_one(i: int) -> bytes:
+    return figure_png(_PENDING[i].figure)
+
+
+def _render(entries):
+    """PNG bytes of each entry's figure, in order: rendered by forked worker processes (they
+    inherit the figures, nothing is pickled but the bytes) when the platform forks and this
+    is not a daemonic process, else one after the other. The bytes do not depend on which."""
+    global _PENDING
+    n = min(usable_cores(), len(entries))
+    if n < 2 or "fork" not in mp.get_all_start_methods() or mp.current_process().daemon:
+        return [figure_png(e.figure) for e in entries]
+    _PENDING = list(entries)
+    try:
+        with mp.get_context("fork").Pool(n) as pool:
+            return pool.map(_render_one, range(len(entries)), chunksize=1)
+    finally:
+        _PENDING = []
+
+
 def _report(result, folder: Path, summary: dict, svg: bool, progress, timings) -> list[Path]:
     from ..io.export import atomic_write
-    from .html import figure_png, render_html
+    from .html import render_html
     from .study_figures import study_figures
 
     t0 = time.perf_counter()
@@ -42,11 +69,11 @@ def _report(result, folder: Path, summary: dict, svg: bool, progress, timings) -
     figdir = folder / "figures"
     figdir.mkdir(exist_ok=True)
     written, pngs = [], {}
-    for i, e in enumerate(entries):
+    for i, (e, png) in enumerate(zip(entries, _render(entries), strict=True)):
         if progress is not None:
             progress("figures", i / max(len(entries), 1))
-        pngs[e.name] = figure_png(e.figure)
-        written.append(atomic_write(figdir / f"{e.name}.png", pngs[e.name]))
+        pngs[e.name] = png
+        written.append(atomic_write(figdir / f"{e.name}.png", png))
         if svg:
             p = figdir / f"{e.name}.svg"
             e.figure.savefig(p, format="svg", metadata={"Date": None})
