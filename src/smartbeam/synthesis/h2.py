@@ -30,7 +30,7 @@ import numpy as np
 from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, peek, system_text
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConvergenceError
-from ..systems._ss import partition
+from ..systems._ss import lazy_statespace, partition
 from . import _normalize as nz
 from ._certify import closed_loop, controller_ss, spectral_abscissa
 from ._modal import modal_basis, to_modal
@@ -43,6 +43,7 @@ if TYPE_CHECKING:
 __all__ = ["H2Result", "h2syn"]
 
 
+@lazy_statespace("K", "closed_loop", system="K")
 @dataclass(frozen=True, eq=False, repr=False)
 class H2Result(SummaryRepr):
     """Outcome of :func:`h2syn`.
@@ -50,13 +51,14 @@ class H2Result(SummaryRepr):
     Attributes
     ----------
     K : control.StateSpace
-        Controller, positive feedback u = K y (python-control's ``P.lft(K)``).
+        Controller, positive feedback u = K y (python-control's ``P.lft(K)``); built on
+        first access (python-control is imported then, not by the design).
     norm : float
         Optimal :math:`\\|T_{zw}\\|_2` from the Riccati solutions.
     achieved : float
         :func:`smartbeam.h2norm` of ``closed_loop`` (agrees with ``norm`` to ``rtol``).
     closed_loop : control.StateSpace
-        ``P.lft(K)`` for the plant as given.
+        ``P.lft(K)`` for the plant as given (states [x_P; x_K]); built on first access.
     X, Y : ndarray
         Control and filter Riccati solutions.
     F : ndarray

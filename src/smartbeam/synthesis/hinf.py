@@ -6,9 +6,10 @@ columns / rows, and D11 is removed at each gamma by a Parrott loop shift followe
 unitary scattering transformation of Safonov, Limebeer & Chiang (1989). The Riccati solutions
 are those of the general Hamiltonians of Glover & Doyle (1988) for the plant as given.
 
-Every returned controller has been checked on a closed loop formed independently
-(``control.StateSpace.lft``): its eigenvalues are in the open left half-plane and its
-H-infinity norm, computed by :func:`smartbeam.hinfnorm`, is at most ``gamma * (1 + rtol)``.
+Every returned controller has been checked on a closed loop formed independently from the
+plant and the controller (:func:`smartbeam.systems.lft.lft_arrays`): its eigenvalues are in
+the open left half-plane and its H-infinity norm, computed by :func:`smartbeam.hinfnorm`, is
+at most ``gamma * (1 + rtol)``.
 """
 
 from __future__ import annotations
@@ -23,7 +24,7 @@ import numpy as np
 from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, peek, system_text
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, InfeasibleError
-from ..systems._ss import partition
+from ..systems._ss import lazy_statespace, partition
 from . import _normalize as nz
 from ._certify import closed_loop, controller_ss, spectral_abscissa
 from ._gamma import _Clock, bracket, refine
@@ -47,6 +48,7 @@ _STAGE_TEXT = {
 }
 
 
+@lazy_statespace("K", "closed_loop", system="K")
 @dataclass(frozen=True, eq=False, repr=False)
 class HinfResult(SummaryRepr):
     """Outcome of :func:`hinfsyn`; every field was verified before it was returned.
@@ -54,7 +56,8 @@ class HinfResult(SummaryRepr):
     Attributes
     ----------
     K : control.StateSpace
-        Controller, positive feedback u = K y (python-control's ``P.lft(K)``).
+        Controller, positive feedback u = K y (python-control's ``P.lft(K)``); built on
+        first access (python-control is imported then, not by the design).
     gamma : float
         Design level; ``achieved <= gamma * (1 + rtol)``.
     gamma_bracket : tuple of float
@@ -69,7 +72,7 @@ class HinfResult(SummaryRepr):
     peak_frequency : float
         Where the closed-loop gain peaks (rad/s).
     closed_loop : control.StateSpace
-        ``P.lft(K)`` for the plant as given.
+        ``P.lft(K)`` for the plant as given (states [x_P; x_K]); built on first access.
     X, Y : ndarray
         Stabilizing solutions of the general (Glover-Doyle) X and Y Riccati equations at
         ``gamma`` (for the regularized plant if ``regularization``).

@@ -3,6 +3,13 @@
 Every public function that takes a system accepts a :class:`~smartbeam.GeneralizedPlant`, a
 ``control.StateSpace`` (or anything with ``A, B, C, D`` attributes), or a tuple
 ``(A, B, C, D)``. Internals work on plain float arrays.
+
+Result fields documented as ``control.StateSpace`` (``GeneralizedPlant.sys``, ``H2Result.K``,
+...) are built on first access: the dataclass holds a :class:`SystemRecipe` (arrays and signal
+names) and :func:`lazy_statespace` installs a :class:`LazyStateSpace` descriptor that builds
+the ``control.StateSpace`` once, so that only a user who touches the field pays for importing
+python-control. Internal code reads the recipe with :func:`held_system` (or through
+:func:`as_arrays`, which does so) and never builds it.
 """
 
 from __future__ import annotations
@@ -13,7 +20,8 @@ import numpy as np
 
 from ..errors import AssumptionError, ConfigError
 
-__all__ = ["StateSpaceArrays", "as_arrays", "partition", "to_statespace"]
+__all__ = ["StateSpaceArrays", "SystemRecipe", "LazyStateSpace", "lazy_statespace",
+           "held_system", "recipe", "as_arrays", "partition", "to_statespace"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -38,8 +46,132 @@ class StateSpaceArrays:
         return self.C.shape[0]
 
 
+def _default_labels(given, prefix: str, n: int) -> list[str]:
+    return list(given) if given is not None else [f"{prefix}[{i}]" for i in range(n)]
+
+
+@dataclass(frozen=True, eq=False)
+class SystemRecipe(StateSpaceArrays):
+    """Arrays and signal names of a ``control.StateSpace`` that is not built yet.
+
+    ``input_labels``, ``output_labels`` and ``state_labels`` are those the built system has
+    (python-control's defaults ``u[i]``, ``y[i]``, ``x[i]`` for names not given).
+    """
+
+    inputs: tuple | None = None
+    outputs: tuple | None = None
+    states: tuple | None = None
+    name: str | None = None
+
+    @property
+    def input_labels(self) -> list[str]:
+        return _default_labels(self.inputs, "u", self.ninputs)
+
+    @property
+    def output_labels(self) -> list[str]:
+        return _default_labels(self.outputs, "y", self.noutputs)
+
+    @property
+    def state_labels(self) -> list[str]:
+        return _default_labels(self.states, "x", self.nstates)
+
+    def statespace(self):
+        """The ``control.StateSpace`` (a new one at each call)."""
+        return to_statespace(self.A, self.B, self.C, self.D, inputs=self.inputs,
+                             outputs=self.outputs, states=self.states, name=self.name)
+
+
+def recipe(A, B, C, D, inputs=None, outputs=None, states=None, name=None) -> SystemRecipe:
+    """A :class:`SystemRecipe` of float arrays (the arguments of :func:`to_statespace`)."""
+    A, B, C, D = (np.asarray(m, dtype=float) for m in (A, B, C, D))
+    return SystemRecipe(A, B, C, D, None if inputs is None else tuple(inputs),
+                        None if outputs is None else tuple(outputs),
+                        None if states is None else tuple(states), name)
+
+
+class LazyStateSpace:
+    """Data descriptor of a dataclass field that is a ``control.StateSpace`` built on first
+    access from the :class:`SystemRecipe` stored in it (installed by :func:`lazy_statespace`).
+
+    The value given to ``__init__`` (a recipe, or an already built system) is kept in the
+    instance ``__dict__`` under ``_<name>_recipe``; the built system is cached under
+    ``<name>``, so a second access returns the same object and :func:`~smartbeam.
+    _summary_repr.peek` sees whether it is built.
+    """
+
+    def __init__(self, name: str):
+        self.name = name
+        self.slot = f"_{name}_recipe"
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        d = obj.__dict__
+        try:
+            return d[self.name]
+        except KeyError:
+            pass
+        try:
+            held = d[self.slot]
+        except KeyError:
+            raise AttributeError(self.name) from None
+        if isinstance(held, SystemRecipe):
+            built = held.statespace()
+        elif isinstance(held, StateSpaceArrays):
+            built = to_statespace(held.A, held.B, held.C, held.D)
+        else:
+            built = held
+        return d.setdefault(self.name, built)      # one object even if two threads race
+
+    def __set__(self, obj, value):
+        d = obj.__dict__
+        d.pop(self.name, None)
+        d[self.slot] = value
+
+
+def _getstate(self):
+    """Pickle the recipes, not the built (unpicklable) ``control.StateSpace`` objects."""
+    d = dict(self.__dict__)
+    for name in type(self)._lazy_fields:
+        if f"_{name}_recipe" in d and isinstance(d[f"_{name}_recipe"], SystemRecipe):
+            d.pop(name, None)
+    return d
+
+
+def lazy_statespace(*names: str, system: str | None = None):
+    """Class decorator (put it above ``@dataclass``): make the fields ``names`` lazily built
+    ``control.StateSpace`` objects (see :class:`LazyStateSpace`).
+
+    ``system`` names the field that :func:`as_arrays` takes as "the" system of an instance
+    (``"sys"`` of a plant, ``"K"`` of a synthesis result).
+    """
+    def deco(cls):
+        for n in names:
+            setattr(cls, n, LazyStateSpace(n))
+        cls._lazy_fields = tuple(getattr(cls, "_lazy_fields", ())) + tuple(names)
+        cls._system_field = system
+        if "__getstate__" not in cls.__dict__:
+            cls.__getstate__ = _getstate
+        return cls
+    return deco
+
+
+def held_system(obj, name: str):
+    """The recipe (or system) held in the lazy field ``name`` of ``obj``, without building
+    it; ``getattr(obj, name)`` for a plain attribute."""
+    if isinstance(getattr(type(obj), name, None), LazyStateSpace):
+        d = obj.__dict__
+        held = d.get(f"_{name}_recipe")
+        return held if held is not None else d.get(name)
+    return getattr(obj, name)
+
+
 def _system_of(sys):
-    """The underlying state-space object of a GeneralizedPlant, else ``sys`` itself."""
+    """The state-space object (or recipe) of a GeneralizedPlant, UncertainPlant, H2Result or
+    HinfResult (its controller), without building it; else ``sys`` itself."""
+    field = getattr(type(sys), "_system_field", None)
+    if field is not None:
+        return held_system(sys, field)
     inner = getattr(sys, "sys", None)
     return inner if inner is not None and hasattr(inner, "A") else sys
 

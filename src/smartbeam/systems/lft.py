@@ -32,9 +32,9 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError
-from ._ss import as_arrays, to_statespace
+from ._ss import SystemRecipe, _system_of, as_arrays, recipe
 
-__all__ = ["lft", "star"]
+__all__ = ["lft", "star", "lft_arrays"]
 
 _COND_MAX = 1e12  # largest condition number of the loop matrix accepted as well posed
 
@@ -65,8 +65,7 @@ def _labels(s, attr):
 
 def _parts(x, name: str) -> _Sys:
     """Normalize a system or a constant matrix."""
-    inner = getattr(x, "sys", None)
-    x = inner if inner is not None and hasattr(inner, "A") else x
+    x = _system_of(x)
     if hasattr(x, "num") and hasattr(x, "den"):      # control.TransferFunction
         import control
 
@@ -156,6 +155,12 @@ def _names(s1: _Sys, s2: _Sys, ny: int, nu: int):
 
 
 def _finish(s1: _Sys, s2: _Sys, ny: int, nu: int):
+    """The interconnection as a ``control.StateSpace`` (a matrix for two matrices)."""
+    out = _finish_recipe(s1, s2, ny, nu)
+    return out.statespace() if isinstance(out, SystemRecipe) else out
+
+
+def _finish_recipe(s1: _Sys, s2: _Sys, ny: int, nu: int):
     A, B, C, D = _star_arrays(s1, s2, ny, nu)
     if s1.static and s2.static:
         return D
@@ -164,7 +169,7 @@ def _finish(s1: _Sys, s2: _Sys, ny: int, nu: int):
                           "closed with a real matrix; evaluate the frequency response first "
                           "and close the LFT on constant matrices")
     inputs, outputs = _names(s1, s2, ny, nu)
-    return to_statespace(A.real, B.real, C.real, D.real, inputs=inputs, outputs=outputs)
+    return recipe(A.real, B.real, C.real, D.real, inputs=inputs, outputs=outputs)
 
 
 @with_blas_threads
@@ -275,6 +280,16 @@ def lft(P, K_or_Delta, kind: str = "lower", nu: int | None = None, ny: int | Non
     ----------
     Zhou, Doyle & Glover, *Robust and Optimal Control* (1996), section 10.1.
     """
+    out = lft_arrays(P, K_or_Delta, kind, nu, ny)
+    return out.statespace() if isinstance(out, SystemRecipe) else out
+
+
+@with_blas_threads
+def lft_arrays(P, K_or_Delta, kind: str = "lower", nu: int | None = None,
+               ny: int | None = None):
+    """:func:`lft` without python-control (internal): the same interconnection as a
+    :class:`~smartbeam.systems._ss.SystemRecipe` (arrays and the signal names ``lft`` gives),
+    or a matrix when both arguments are matrices."""
     if kind not in ("lower", "upper"):
         raise ConfigError("kind", kind, 'must be "lower" or "upper"')
     sP = _parts(P, "P")
@@ -299,5 +314,5 @@ def lft(P, K_or_Delta, kind: str = "lower", nu: int | None = None, ny: int | Non
         raise ConfigError(f"P.outputs ({part_y})", sP.nout, f"P has {sP.nout} outputs, fewer "
                           f"than the {ny} {part_y} outputs that {other} reads")
     if kind == "lower":
-        return _finish(sP, sK, ny, nu)
-    return _finish(sK, sP, nu, ny)
+        return _finish_recipe(sP, sK, ny, nu)
+    return _finish_recipe(sK, sP, nu, ny)

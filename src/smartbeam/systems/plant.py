@@ -32,7 +32,7 @@ from .._threads import with_blas_threads
 from ..beam.eigen import generalized_eigh
 from ..beam.model import StructuralModel
 from ..errors import ConfigError
-from ._ss import to_statespace
+from ._ss import lazy_statespace, recipe
 
 __all__ = ["GeneralizedPlant", "plant", "MEASUREMENTS", "second_order_realization"]
 
@@ -41,6 +41,7 @@ DEFAULT_VOLTAGE_WEIGHT = 1e-5
 DEFAULT_SENSOR_NOISE = 1.0
 
 
+@lazy_statespace("sys", system="sys")
 @dataclass(frozen=True, eq=False, repr=False)
 class GeneralizedPlant(SummaryRepr):
     """A generalized plant: ``sys`` with inputs [w; u] and outputs [z; y].
@@ -48,7 +49,8 @@ class GeneralizedPlant(SummaryRepr):
     Attributes
     ----------
     sys : control.StateSpace
-        Named signals ``w[i]``, ``u[i]``, ``z[i]``, ``y[i]``.
+        Named signals ``w[i]``, ``u[i]``, ``z[i]``, ``y[i]``; built on first access
+        (python-control is imported then, not by :func:`plant`).
     nw, nu, nz, ny : int
         Partition sizes.
     model : StructuralModel
@@ -249,8 +251,8 @@ def plant(model: StructuralModel, disturbance_nodes="all", measurement: str = "v
     D[nz:, len(dnodes):nw] = float(sensor_noise) * np.eye(npz)             # D21
     inputs = [f"w[{i}]" for i in range(nw)] + [f"u[{i}]" for i in range(npz)]
     outputs = [f"z[{i}]" for i in range(nz)] + [f"y[{i}]" for i in range(npz)]
-    sys = to_statespace(A, np.hstack([B1, B2]), np.vstack([C1, C2]), D, inputs=inputs,
-                        outputs=outputs, name="smartbeam")
+    sys = recipe(A, np.hstack([B1, B2]), np.vstack([C1, C2]), D, inputs=inputs,
+                 outputs=outputs, name="smartbeam")
     for a in (Tq, Tv):
         a.setflags(write=False)
     return GeneralizedPlant(sys=sys, nw=nw, nu=npz, nz=nz, ny=npz, model=model,
