@@ -18,6 +18,7 @@ import numpy as np
 
 from ..errors import ConfigError
 from ..study.result import jsonable
+from ..systems._ss import held_system
 
 __all__ = ["write_json", "write_summary", "write_mat", "write_netcdf", "mat_data",
            "atomic_write", "atomic_path"]
@@ -114,7 +115,7 @@ def mat_data(result) -> dict:
              "truth_frequencies_hz": np.asarray(result.truth_frequencies_hz, float),
              "dof_labels": np.array([f"{n}:{k}" for n, k in m.dof_labels], dtype=object)}
     P = result.plant
-    plant = {**_ss(P.sys), "nw": P.nw, "nu": P.nu, "nz": P.nz, "ny": P.ny,
+    plant = {**_ss(held_system(P, "sys")), "nw": P.nw, "nu": P.nu, "nz": P.nz, "ny": P.ny,
              "displacement_map": np.asarray(P.displacement_map, float),
              "velocity_map": np.asarray(P.velocity_map, float)}
     ctrls = {}

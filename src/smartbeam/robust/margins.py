@@ -28,7 +28,7 @@ import numpy as np
 
 from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num, percent
 from .._threads import with_blas_threads
-from ..systems.lft import lft
+from ..systems.lft import lft_arrays
 from ._loops import (
     DESIGN_MODEL_NOTE,
     Sweep,
@@ -162,7 +162,7 @@ def _verify(up: UncertainPlant, K, d: dict, w_c: float) -> dict:
         return {"pole_distance": np.nan, "max_real_part": np.nan, "tolerance": POLE_TOL,
                 "verified": bool(abs(f) < 1e-6),
                 "detail": f"critical at infinity: mass factor 1 + p_M d_M = {f:.3g}"}
-    T = lft(up.at(d["mass"], d["damping"], d["stiffness"]), K)
+    T = lft_arrays(up.at(d["mass"], d["damping"], d["stiffness"]), K)
     poles = np.linalg.eigvals(T.A)
     dist = np.abs(poles - 1j * w_c) / max(1.0, w_c)
     k = int(np.argmin(dist))
@@ -278,7 +278,7 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
                           "must be an UncertainPlant (sb.uncertain_plant)")
     k = controller_arrays(controller, up.ny, up.nu)
     K = (k.A, k.B, k.C, k.D)
-    N = lft(up, K)
+    N = lft_arrays(up, K)
     require_stable(N.A, "plant")
     nd = up.n_delta
     notes = [DESIGN_MODEL_NOTE.format(n=up.model.n_coords)]

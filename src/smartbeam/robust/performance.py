@@ -35,7 +35,7 @@ from .._threads import with_blas_threads
 from ..errors import ConfigError
 from ..systems._ss import as_arrays
 from ..systems.freqresp import freqresp
-from ..systems.lft import lft
+from ..systems.lft import lft_arrays
 from ._loops import (
     DESIGN_MODEL_NOTE,
     controller_arrays,
@@ -166,7 +166,7 @@ def _weight(weight):
 
 def _sensitivity_plant(up: UncertainPlant):
     """Arrays of [u_Delta; d; u] -> [y_Delta; e; y + d] (see module notes)."""
-    s = as_arrays(up.sys)
+    s = as_arrays(up)
     nd, nw, nz, ny, nu = up.n_delta, up.nw, up.nz, up.ny, up.nu
     cols = np.r_[np.arange(nd), nd + nw + np.arange(nu)]
     rows = np.r_[np.arange(nd), nd + nz + np.arange(ny)]
@@ -254,7 +254,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
     kind, W = _weight(weight)
     k = controller_arrays(controller, up.ny, up.nu)
     nd, ny = up.n_delta, up.ny
-    N0 = lft(_sensitivity_plant(up), (k.A, k.B, k.C, k.D), nu=up.nu, ny=up.ny)
+    N0 = lft_arrays(_sensitivity_plant(up), (k.A, k.B, k.C, k.D), nu=up.nu, ny=up.ny)
     require_stable(N0.A, "plant")
     blocks = [*up.blocks, ComplexFull(ny, ny)]
     band = None

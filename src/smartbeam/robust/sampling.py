@@ -25,7 +25,7 @@ from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError
 from ..systems._ss import partition
 from ..systems.freqresp import freqresp
-from ..systems.lft import lft
+from ..systems.lft import lft_arrays
 from ._loops import controller_arrays, stability_tol
 from ._svd import svd
 from .uncertainty import CHANNELS, UncertainPlant
@@ -159,14 +159,14 @@ def _weight_response(weight):
 def _performance(P, K, sensitivity: bool):
     """The closed loop S = (I - G K)^-1 (``sensitivity``) or T_zw as arrays, and its poles."""
     if not sensitivity:
-        T = lft(P, K)
+        T = lft_arrays(P, K)
         sys = (T.A, T.B, T.C, T.D)
     else:
         s, (A, B1, B2, C1, C2, D11, D12, D21, D22) = partition(P, None, None)
         ny = C2.shape[0]
         H = (A, np.hstack([np.zeros((A.shape[0], ny)), B2]), np.vstack([C2, C2]),
              np.block([[np.eye(ny), D22], [np.eye(ny), D22]]))
-        T = lft(H, K, nu=B2.shape[1], ny=ny)
+        T = lft_arrays(H, K, nu=B2.shape[1], ny=ny)
         sys = (T.A, T.B, T.C, T.D)
     poles = np.linalg.eigvals(sys[0])
     return sys, poles

@@ -35,7 +35,7 @@ Deltas); Skogestad & Postlethwaite (2005), section 7.7 (parametric uncertainty a
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import TYPE_CHECKING
 
@@ -46,7 +46,7 @@ from .._threads import with_blas_threads
 from ..beam.eigen import generalized_eigh
 from ..beam.model import StructuralModel
 from ..errors import AssumptionError, ConfigError
-from ..systems._ss import to_statespace
+from ..systems._ss import held_system, lazy_statespace, recipe
 from ..systems.lft import lft
 from ..systems.plant import GeneralizedPlant, plant, second_order_realization
 from .blocks import RealRepeated
@@ -92,6 +92,7 @@ class ParametricUncertainty:
         return (self.mass, self.damping, self.stiffness)
 
 
+@lazy_statespace("sys", system="sys")
 @dataclass(frozen=True, eq=False)
 class UncertainPlant:
     """The nominal generalized plant with the perturbation channels pulled out.
@@ -105,7 +106,8 @@ class UncertainPlant:
     ----------
     sys : control.StateSpace
         Signals ``u_mass[i]``, ``u_damping[i]``, ``u_stiffness[i]``, ``w[i]``, ``u[i]``;
-        ``y_mass[i]``, ..., ``z[i]``, ``y[i]``. Same states as ``nominal.sys``.
+        ``y_mass[i]``, ..., ``z[i]``, ``y[i]``. Same states as ``nominal.sys``. Built on first
+        access (python-control is imported then; the analyses read the arrays).
     nominal : GeneralizedPlant
     uncertainty : ParametricUncertainty
     channels : tuple of str
@@ -118,7 +120,7 @@ class UncertainPlant:
         Keyword arguments of :func:`~smartbeam.plant` (used again by :meth:`at`).
     """
 
-    sys: StateSpace
+    sys: StateSpace = field(repr=False)     # not built by repr
     nominal: GeneralizedPlant
     uncertainty: ParametricUncertainty
     channels: tuple
@@ -179,7 +181,7 @@ class UncertainPlant:
         d = self._deltas(delta_mass, delta_damping, delta_stiffness)
         if "mass" in self.channels and 1 + self.uncertainty.mass * d["mass"] == 0:
             raise AssumptionError("delta_mass = -1/p_M makes the mass matrix zero")
-        return lft(self.sys, self.delta_matrix(**{f"delta_{k}": v for k, v in d.items()}),
+        return lft(self, self.delta_matrix(**{f"delta_{k}": v for k, v in d.items()}),
                    kind="upper")
 
     def at(self, delta_mass=0.0, delta_damping=0.0, delta_stiffness=0.0) -> GeneralizedPlant:
@@ -287,7 +289,7 @@ def uncertain_plant(model: StructuralModel, uncertainty: ParametricUncertainty,
                           "must be a ParametricUncertainty")
     P = plant(model, **plant_kwargs)
     A, Tq, Tv, Tf = second_order_realization(model, P.coordinates)
-    s = P.sys
+    s = held_system(P, "sys")
     Fin = np.hstack([model.force_matrix(P.disturbance_nodes),
                      np.zeros((model.n_coords, P.nw - P.n_disturbance)),
                      model.actuator_matrix])
@@ -317,8 +319,8 @@ def uncertain_plant(model: StructuralModel, uncertainty: ParametricUncertainty,
     sizes = [L[c].shape[1] for c in names]
     ins = [f"u_{c}[{i}]" for c, k in zip(names, sizes, strict=True) for i in range(k)]
     outs = [f"y_{c}[{i}]" for c, k in zip(names, sizes, strict=True) for i in range(k)]
-    sys = to_statespace(A, B, C, D, inputs=ins + list(s.input_labels),
-                        outputs=outs + list(s.output_labels), name="smartbeam_uncertain")
+    sys = recipe(A, B, C, D, inputs=ins + list(s.input_labels),
+                 outputs=outs + list(s.output_labels), name="smartbeam_uncertain")
     factors = {}
     for c in names:
         f = np.array(L[c])

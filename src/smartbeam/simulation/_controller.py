@@ -14,6 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
+from ..systems._ss import _system_of, held_system
 
 __all__ = ["ControllerArrays", "controller_arrays"]
 
@@ -47,9 +48,9 @@ def _order(have: list[str], want: list[str], what: str, hint: str) -> np.ndarray
 
 
 def _named(K, ny, nu, y_names, u_names, name):
-    import control
+    if hasattr(K, "num") and hasattr(K, "den"):     # control.TransferFunction
+        import control
 
-    if not isinstance(K, control.StateSpace):
         K = control.ss(K)
     inputs, outputs = list(K.input_labels), list(K.output_labels)
     hint = ("A controller from sb.h2syn/sb.hinfsyn has them; for your own give "
@@ -57,11 +58,11 @@ def _named(K, ny, nu, y_names, u_names, name):
             "the tuple (A, B, C, D) in the plant's signal order.")
     ii = _order(inputs, y_names, "inputs", hint)
     oo = _order(outputs, u_names, "outputs", hint)
-    dt = K.dt
+    dt = getattr(K, "dt", 0)
     if dt is True:
         raise ConfigError(f"{name}.dt", dt, "a discrete controller needs a numeric sample time")
     dt = float(dt or 0.0)
-    A = _float(f"{name}.A", K.A, None) if K.nstates else np.zeros((0, 0))
+    A = _float(f"{name}.A", K.A, None) if np.size(K.A) else np.zeros((0, 0))
     n = A.shape[0]
     B = _float(f"{name}.B", K.B, None).reshape(n, ny)[:, ii]
     C = _float(f"{name}.C", K.C, None).reshape(nu, n)[oo]
@@ -73,9 +74,11 @@ def controller_arrays(K, plant, name: str = "controller") -> ControllerArrays | 
     """Plain arrays of ``K`` in the plant's signal order, or None for no controller."""
     if K is None:
         return None
+    K = _system_of(K)           # an H2Result / HinfResult: its controller, not built
     ny, nu = plant.ny, plant.nu
-    y_names = list(plant.sys.output_labels[-ny:])
-    u_names = list(plant.sys.input_labels[-nu:])
+    psys = held_system(plant, "sys")
+    y_names = list(psys.output_labels[-ny:])
+    u_names = list(psys.input_labels[-nu:])
     if hasattr(K, "input_labels") and hasattr(K, "output_labels"):
         return _named(K, ny, nu, y_names, u_names, name)
     if isinstance(K, tuple | list) and len(K) == 4:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..systems._ss import partition, to_statespace
+from ..systems._ss import held_system, partition, to_statespace
 
 __all__ = ["lqg"]
 
@@ -31,6 +31,7 @@ def lqg(P, state_scale: float = 1.0, noise_scale: float = 1.0):
     L, _, _ = control.lqe(A, np.eye(A.shape[0]), C2, G, V)
     AK = A - B2 @ Fc - L @ C2
     ny, nu = P.ny, P.nu
+    s = held_system(P, "sys")
     return to_statespace(AK, L, -Fc, np.zeros((nu, ny)),
-                         inputs=P.sys.output_labels[-ny:], outputs=P.sys.input_labels[-nu:],
+                         inputs=s.output_labels[-ny:], outputs=s.input_labels[-nu:],
                          name="lqg")

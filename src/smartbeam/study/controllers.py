@@ -5,7 +5,8 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SmartBeamError
-from ..systems._ss import to_statespace
+from ..systems._ss import held_system, to_statespace
+from ..systems.lft import lft_arrays
 from .result import ControllerOutcome
 
 __all__ = ["design_controllers", "closed_loop_outcome", "dvf_controller"]
@@ -60,11 +61,10 @@ def _modes(poles: np.ndarray, n: int = 8) -> tuple:
 
 def closed_loop_outcome(name, K, P, error=None) -> ControllerOutcome:
     """Closed loop of ``K`` on the nominal plant: poles, modes, H2 and H-infinity norms."""
-    from ..systems.lft import lft
     from ..systems.norms import h2norm, hinfnorm
 
     if K is None:
-        sys = P.sys
+        sys = held_system(P, "sys")
         A = np.asarray(sys.A)
         poles = np.linalg.eigvals(A)
         if error is not None:
@@ -74,7 +74,7 @@ def closed_loop_outcome(name, K, P, error=None) -> ControllerOutcome:
               np.asarray(sys.D)[:P.nz, :P.nw])
         return ControllerOutcome(name, None, 0, bool(np.all(poles.real < 0)), poles,
                                  _modes(poles), h2norm(zw), hinfnorm(zw)[0])
-    cl = lft(P.sys, K)
+    cl = lft_arrays(P, K)
     poles = np.linalg.eigvals(np.asarray(cl.A))
     stable = bool(np.all(poles.real < 0))
     h2 = h2norm(cl) if stable else np.inf

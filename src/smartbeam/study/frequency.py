@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..systems._ss import as_arrays
 from .result import SensitivityCurves
 
 __all__ = ["performance_weight", "sensitivity_curves", "study_omega"]
@@ -36,7 +37,8 @@ def sensitivity_curves(P, K, weight, study) -> SensitivityCurves:
     from ..systems.freqresp import freqresp
 
     omega = study_omega(study, P.model)
-    A, B, C, D = (np.asarray(m) for m in (P.sys.A, P.sys.B, P.sys.C, P.sys.D))
+    s = as_arrays(P)
+    A, B, C, D = s.A, s.B, s.C, s.D
     G = freqresp((A, B[:, P.nw:], C[P.nz:], D[P.nz:, P.nw:]), omega)
     Kf = freqresp(K, omega)
     n = P.ny

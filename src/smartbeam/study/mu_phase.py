@@ -18,6 +18,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from .._cores import one_blas_thread, usable_cores
 from ..errors import SmartBeamError
+from ..robust.performance import _weight as _weight_parts
 
 __all__ = ["mu_analyses", "default_workers"]
 
@@ -91,6 +92,16 @@ def _arrays(K):
     return (k.A, k.B, k.C, k.D)
 
 
+def _shippable_weight(weight):
+    """The weight as picklable arrays (a python-control weight would make every worker import
+    python-control, and with it matplotlib); a callable as it is."""
+    try:
+        kind, W = _weight_parts(weight)
+    except SmartBeamError:          # reported by each robust-performance task, as before
+        return weight
+    return W if kind == "ss" else weight
+
+
 def mu_analyses(up, controllers: dict, weight, analysis, errors: dict, *, workers=None,
                 clock=None):
     """Robust stability, sampling and robust performance of each controller.
@@ -113,9 +124,11 @@ def mu_analyses(up, controllers: dict, weight, analysis, errors: dict, *, worker
     if n_workers == 1:
         out = collect(lambda t: _task(t[0], up, controllers[t[1]], weight, analysis))
     else:
-        # control.StateSpace does not pickle: ship arrays and the uncertain plant's recipe
+        # control.StateSpace does not pickle, and a worker must not import python-control
+        # (nor matplotlib with it): ship arrays and the uncertain plant's recipe
         parts = (up.model, up.uncertainty, dict(up.plant_kwargs))
         arrays = {n: _arrays(K) for n, K in controllers.items()}
+        weight = _shippable_weight(weight)
         with one_blas_thread(), ProcessPoolExecutor(
                 n_workers, mp_context=mp.get_context("spawn")) as ex:
             futs = {t: ex.submit(_task, t[0], parts, arrays[t[1]], weight, analysis)

@@ -15,6 +15,8 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..beam.assembly import assemble
+from ..systems._ss import held_system
+from ..systems.lft import lft_arrays
 from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
 from .mu_phase import mu_analyses
@@ -98,7 +100,6 @@ def _simulations(model, plant, outcomes, study):
 
 
 def _spillover(truth, plant, outcomes, study):
-    from ..systems.lft import lft
     from ..systems.plant import plant as make_plant
 
     Pt = make_plant(truth, measurement=plant.measurement, voltage_weight=plant.voltage_weight,
@@ -107,11 +108,12 @@ def _spillover(truth, plant, outcomes, study):
     for name, o in outcomes.items():
         if o.K is None:
             continue
-        A = np.asarray(lft(Pt.sys, o.K).A)
+        A = np.asarray(lft_arrays(Pt, o.K).A)
         re = float(np.max(np.linalg.eigvals(A).real))
         out[name] = SpilloverVerdict(stable=re < 0, max_real_part=re,
                                      truth_elements=study.analysis.truth_elements,
-                                     detail=f"{Pt.sys.nstates}-state truth plant, "
+                                     detail=f"{held_system(Pt, 'sys').nstates}-state "
+                                            "truth plant, "
                                             f"{o.order}-state controller")
     return out
 
