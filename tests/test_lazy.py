@@ -1,0 +1,130 @@
+"""Cheap start (#12 item 4): designs import neither python-control nor matplotlib; the
+documented ``control.StateSpace`` fields are built on first access."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import pickle
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import smartbeam as sb
+from smartbeam._summary_repr import NOT_BUILT, peek
+
+SRC = str(Path(sb.__file__).resolve().parents[1])
+
+README_SCRIPT = """
+import time; t0=time.perf_counter()
+import smartbeam as sb
+model = sb.assemble(sb.paper_beam(n_elements=4)); P = sb.plant(model); r = sb.h2syn(P)
+print(repr(r.norm))
+import sys; print(time.perf_counter()-t0, 'control' in sys.modules, 'matplotlib' in sys.modules)
+"""
+
+
+def _run(code: str) -> list[str]:
+    env = dict(os.environ, PYTHONPATH=SRC + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, "-c", textwrap.dedent(code)], env=env,
+                         capture_output=True, text=True, timeout=300, check=True)
+    return out.stdout.strip().splitlines()
+
+
+@pytest.fixture(scope="module")
+def P4():
+    return sb.plant(sb.assemble(sb.paper_beam(n_elements=4)))
+
+
+def test_readme_script_imports_neither_control_nor_matplotlib(P4):
+    norm, last = _run(README_SCRIPT)
+    _, has_control, has_mpl = last.split()
+    assert (has_control, has_mpl) == ("False", "False")
+    assert float(norm) == sb.h2syn(P4).norm
+
+
+def test_fields_are_statespace_built_once(P4):
+    import control
+
+    P = sb.plant(sb.assemble(sb.paper_beam(n_elements=4)))
+    assert peek(P, "sys") is NOT_BUILT
+    r = sb.h2syn(P)
+    h = sb.hinfsyn(P, backoff=1.05)
+    for obj, name in ((P, "sys"), (r, "K"), (r, "closed_loop"), (h, "K"),
+                      (h, "closed_loop")):
+        assert peek(obj, name) is NOT_BUILT, name
+        assert "not built" in repr(obj)
+        v = getattr(obj, name)
+        assert type(v).__name__ == "StateSpace" and isinstance(v, control.StateSpace)
+        assert getattr(obj, name) is v
+        assert peek(obj, name) is v
+    assert P.sys.input_labels[-1] == f"u[{P.nu - 1}]" and P.sys.output_labels[0] == "z[0]"
+    assert r.K.input_labels == [f"y[{i}]" for i in range(P.ny)]
+    assert r.closed_loop.nstates == P.sys.nstates + r.K.nstates
+    assert r.closed_loop.input_labels == P.sys.input_labels[:P.nw]
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        r.K = None
+
+
+def test_replace_pickle_and_copy_keep_working(P4):
+    import copy
+
+    r = sb.h2syn(P4)
+    r2 = dataclasses.replace(r)
+    assert r2 is not r and r2.norm == r.norm
+    np.testing.assert_array_equal(r2.K.A, r.K.A)
+    for obj in (r, P4, sb.hinfsyn(P4, backoff=1.05)):
+        for clone in (pickle.loads(pickle.dumps(obj)), copy.deepcopy(obj)):
+            name = "sys" if hasattr(obj, "sys") else "K"
+            np.testing.assert_array_equal(getattr(clone, name).A, getattr(obj, name).A)
+    assert r == r and r != r2       # identity equality (eq=False), as before
+
+
+def test_closed_loop_matches_python_control_lft(P4):
+    r = sb.h2syn(P4)
+    ref = P4.sys.lft(r.K, nu=P4.nu, ny=P4.ny)
+    for k in "ABCD":
+        np.testing.assert_allclose(getattr(r.closed_loop, k), getattr(ref, k), rtol=1e-12,
+                                   atol=1e-12 * np.abs(getattr(ref, k)).max())
+    assert sb.h2norm(r.closed_loop) == pytest.approx(r.achieved, rel=1e-12)
+
+
+def test_controllers_pass_as_results_without_building(P4):
+    r = sb.h2syn(P4)
+    K = sb.lft(P4, r)
+    assert peek(r, "K") is NOT_BUILT
+    assert K.nstates == 2 * P4.sys.nstates
+
+
+ROBUST_SCRIPT = """
+import sys
+import numpy as np
+import smartbeam as sb
+model = sb.assemble(sb.paper_beam()).reduced(2)
+up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3, stiffness=0.1))
+r = sb.h2syn(up.nominal)
+m = sb.robstab(up, r)
+# the paper's weight (s^2 + 2 s + 10) / (s^2 + 70 s + 0.01) as arrays
+w = (np.array([[-70.0, -0.01], [1.0, 0.0]]), np.array([[1.0], [0.0]]),
+     np.array([[2.0 - 70.0, 10.0 - 0.01]]), np.array([[1.0]]))
+p = sb.robust_performance(up, r, w, omega=[1.0, 20.8, 130.0])
+print(repr(m.margin[0]), repr(p.peak_upper))
+print('control' in sys.modules, 'matplotlib' in sys.modules)
+"""
+
+
+def test_robust_analyses_import_no_plotting_library():
+    numbers, flags = _run(ROBUST_SCRIPT)
+    margin, peak = numbers.split()
+    assert flags.split() == ["False", "False"]
+    assert float(margin) > 1 and float(peak) > 0
+
+
+def test_mu_worker_module_imports_no_plotting_library():
+    (flags,) = _run("import sys, smartbeam.study.mu_phase\n"
+                    "print('control' in sys.modules, 'matplotlib' in sys.modules)")
+    assert flags.split() == ["False", "False"]
