@@ -19,6 +19,7 @@ from concurrent.futures import ProcessPoolExecutor
 
 from .._cores import one_blas_thread, usable_cores
 from ..errors import SmartBeamError
+from ..robust.performance import _weight as _weight_parts
 
 __all__ = ["mu_analyses", "default_workers", "MuPhase"]
 
@@ -133,9 +134,11 @@ class MuPhase:
         if self._ex is None:
             self._run = lambda t: _task(t[0], up, controllers[t[1]], weight, analysis)
             return
-        # control.StateSpace does not pickle: ship arrays and the uncertain plant's recipe
+        # control.StateSpace does not pickle, and a worker must not import python-control
+        # (nor matplotlib with it): ship arrays and the uncertain plant's recipe
         parts = (up.model, up.uncertainty, dict(up.plant_kwargs))
         arrays = {n: _arrays(K) for n, K in controllers.items()}
+        weight = _shippable_weight(weight)
         for t in self._tasks:
             f = self._ex.submit(_task, t[0], parts, arrays[t[1]], weight, analysis)
             f.add_done_callback(lambda _f, t=t: self._done_at.__setitem__(
@@ -191,6 +194,16 @@ class MuPhase:
     def __exit__(self, *exc):
         self.close()
         return False
+
+
+def _shippable_weight(weight):
+    """The weight as picklable arrays (a python-control weight would make every worker import
+    python-control, and with it matplotlib); a callable as it is."""
+    try:
+        kind, W = _weight_parts(weight)
+    except SmartBeamError:          # reported by each robust-performance task, as before
+        return weight
+    return W if kind == "ss" else weight
 
 
 def mu_analyses(up, controllers: dict, weight, analysis, errors: dict, *, workers=None,
