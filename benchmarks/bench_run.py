@@ -1,9 +1,14 @@
-"""Time `smartbeam run` (the default paper study) by phase, and `--format json` alone.
+"""Time `smartbeam run` (the default paper study) and README's Python example, by phase, with
+the default BLAS setting and with OPENBLAS_NUM_THREADS=1 side by side.
 
-Each configuration runs in a subprocess under a timeout (reported as "did not finish");
-prints the median wall time over --repeat runs and the per-phase medians (study phases from
-summary.json's timings_s, output phases from write_outputs). Targets (issue 6): whole default
-run under 20 s, `--format json` under 10 s, on 2 cores.
+Every run is a fresh subprocess under a timeout (reported as "did not finish"), so import
+and start-up costs count as a user pays them. Prints the median over --repeat runs of the
+wall time and of each phase: for `smartbeam run` the study phases from summary.json's
+timings_s (the mu phases run in worker processes while the simulations run, so they
+overlap) and "outputs" = wall - study total (start-up, figures, report, files); for
+README's example the steps of the example. Budgets (issue 12, 2 cores): `smartbeam run`
+< 20 s (target 10 s), `--format json` < 8 s (target 3 s), README's example up to h2syn
+< 1.5 s.
 
     python benchmarks/bench_run.py [--repeat 3] [--timeout 600]
 """
@@ -12,6 +17,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 import subprocess
 import sys
@@ -19,36 +25,76 @@ import tempfile
 import time
 from pathlib import Path
 
-CHILD = r"""
-import json, sys, time, warnings
-warnings.simplefilter("ignore")
+THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
+               "SMARTBEAM_BLAS_THREADS")
+
+README = r"""
+import json, time
+t = {}
 t0 = time.perf_counter()
-from smartbeam.io.outdir import atomic_outdir
-from smartbeam.report.write import write_outputs
-from smartbeam.study.run import run_study
-from smartbeam.study.spec import paper_study
-fmt = tuple(sys.argv[2].split(","))
-with atomic_outdir(sys.argv[1]) as out:
-    res = run_study(paper_study())
-    w = write_outputs(res, out.tmp, fmt)
-print(json.dumps({"wall": time.perf_counter() - t0, **res.timings_s, **w["timings_s"]}))
+import smartbeam as sb
+model = sb.assemble(sb.paper_beam(n_elements=4))
+P = sb.plant(model)
+r = sb.h2syn(P)
+print(r.norm)
+t["to h2syn"] = time.perf_counter() - t0
+t1 = time.perf_counter()
+h = sb.hinfsyn(P, backoff=1.05)
+n, w = sb.hinfnorm(h.closed_loop)
+t["hinfsyn+hinfnorm"] = time.perf_counter() - t1
+t1 = time.perf_counter()
+up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3, stiffness=0.1))
+m = sb.robstab(up, h.K)
+t["robstab"] = time.perf_counter() - t1
+print(json.dumps(t))
 """
 
 
-def run_once(fmt: str, timeout: float):
+def _env(one_thread: bool) -> dict:
+    env = {k: v for k, v in os.environ.items() if k not in THREAD_VARS}
+    if one_thread:
+        env["OPENBLAS_NUM_THREADS"] = "1"
+    return env
+
+
+def _cli_once(fmt: str, one_thread: bool, timeout: float):
     with tempfile.TemporaryDirectory() as d:
+        out = Path(d) / "out"
+        cmd = [sys.executable, "-m", "smartbeam", "run", "-o", str(out), "--quiet"]
+        fmt_args = [] if fmt == "default" else ["--format", fmt]
         t0 = time.perf_counter()
         try:
-            p = subprocess.run([sys.executable, "-c", CHILD, str(Path(d) / "out"), fmt],
-                               capture_output=True, text=True, timeout=timeout)
+            p = subprocess.run(cmd + fmt_args, env=_env(one_thread), capture_output=True,
+                               text=True, timeout=timeout)
         except subprocess.TimeoutExpired:
             return None
-        if p.returncode != 0:
+        wall = time.perf_counter() - t0
+        if p.returncode not in (0, 1):
             sys.stderr.write(p.stderr[-2000:])
             return None
-        out = json.loads(p.stdout.strip().splitlines()[-1])
-        out["process"] = time.perf_counter() - t0
-        return out
+        t = json.loads((out / "summary.json").read_text())["timings_s"]
+        return {"wall": wall, **t, "outputs": wall - t.get("total", 0.0)}
+
+
+def _readme_once(one_thread: bool, timeout: float):
+    t0 = time.perf_counter()
+    try:
+        p = subprocess.run([sys.executable, "-c", README], env=_env(one_thread),
+                           capture_output=True, text=True, timeout=timeout)
+    except subprocess.TimeoutExpired:
+        return None
+    wall = time.perf_counter() - t0
+    if p.returncode != 0:
+        sys.stderr.write(p.stderr[-2000:])
+        return None
+    return {"wall": wall, **json.loads(p.stdout.strip().splitlines()[-1])}
+
+
+def _medians(runs):
+    ok = [r for r in runs if r]
+    if not ok:
+        return None
+    return {k: statistics.median(r[k] for r in ok) for k in ok[0]}
 
 
 def main():
@@ -56,22 +102,27 @@ def main():
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--timeout", type=float, default=600.0)
     a = ap.parse_args()
-    rows = []
-    for label, fmt, target in (("default (html,mat,json)", "html,mat,json", 20.0),
-                               ("--format json", "json", 10.0)):
-        runs = [run_once(fmt, a.timeout) for _ in range(a.repeat)]
-        ok = [r for r in runs if r]
-        if not ok:
-            rows.append((label, "did not finish", "", ""))
-            continue
-        med = statistics.median(r["process"] for r in ok)
-        phases = {k: statistics.median(r[k] for r in ok) for k in ok[0] if k not in
-                  ("wall", "process")}
-        rows.append((label, f"{med:.2f} s", f"{med / target:.2f} x target ({target:g} s)",
-                     ", ".join(f"{k} {v:.2f}" for k, v in phases.items())))
-    print(f"{'configuration':26s} {'median wall':>12s}  {'vs target':24s} phases (s, medians)")
-    for r in rows:
-        print(f"{r[0]:26s} {r[1]:>12s}  {r[2]:24s} {r[3]}")
+    configs = (("smartbeam run", lambda t: _cli_once("default", t, a.timeout), 20.0),
+               ("smartbeam run --format json", lambda t: _cli_once("json", t, a.timeout), 8.0),
+               ("README example", lambda t: _readme_once(t, a.timeout), None))
+    print(f"median of {a.repeat} fresh processes; 'default' = no thread variables set, "
+          "'1 thread' = OPENBLAS_NUM_THREADS=1")
+    for label, run, budget in configs:
+        # interleave the two settings so that machine load hits both alike
+        runs = {False: [], True: []}
+        for _ in range(a.repeat):
+            for one in (False, True):
+                runs[one].append(run(one))
+        med = {one: _medians(r) for one, r in runs.items()}
+        print(f"\n{label}" + (f" (budget {budget:g} s)" if budget else ""))
+        print(f"  {'phase':22s} {'default':>10s} {'1 thread':>10s} {'ratio':>7s}")
+        keys = next((list(m) for m in med.values() if m), [])
+        for k in keys:
+            d, o = (med[x].get(k) if med[x] else None for x in (False, True))
+            ds = f"{d:10.2f}" if d is not None else f"{'dnf':>10s}"
+            os_ = f"{o:10.2f}" if o is not None else f"{'dnf':>10s}"
+            ratio = f"{d / o:7.2f}" if d and o else f"{'':>7s}"
+            print(f"  {k:22s} {ds} {os_} {ratio}")
 
 
 if __name__ == "__main__":
