@@ -63,7 +63,14 @@ def assert_certified(r, P, nmeas, ncon):
     cl = P.lft(r.K, ncon, nmeas)
     assert np.max(np.linalg.eigvals(cl.A).real) < 0
     n, _ = sb.hinfnorm(cl)
-    assert n <= r.gamma * (1 + r.rtol) and abs(n - r.achieved) <= 1e-5 * n
+    # the result's closed loop is formed by smartbeam's own lft, this one by python-control's:
+    # the same loop up to round-off of order eps * (size of P's and K's data), which is all
+    # there is when the optimum is ~0 (perfect control)
+    nrm = np.linalg.norm
+    scale = ((1 + nrm(P.C, 2) + nrm(P.D, 2)) * (1 + nrm(P.B, 2) + nrm(P.D, 2))
+             * (1 + sum(nrm(np.atleast_2d(m), 2) for m in (r.K.B, r.K.C, r.K.D) if np.size(m))))
+    atol = 1e3 * np.finfo(float).eps * scale
+    assert n <= r.gamma * (1 + r.rtol) + atol and abs(n - r.achieved) <= 1e-5 * n + atol
 
 
 def test_zhou_doyle_glover_example_19_1_gamma_opt():
