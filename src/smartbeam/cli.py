@@ -7,32 +7,29 @@ Errors in the user's input (bad files, bad values, bad options) print one line o
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import sys
-import warnings
 
+from ._cli_common import Parser, run
+from ._outdir import atomic_outdir, check_outdir
 from ._version import __version__
-from .errors import ConfigError, SmartBeamError
+from .beam.assembly import assemble
+from .beam.paper import paper_beam
+from .errors import ConfigError
+from .io.study_config import example_study_toml, load_study
+from .report.write import parse_formats, write_outputs
+from .study.run import run_study
+from .study.spec import paper_study
+from .sweep.cli import add_sweep_parser
 
 __all__ = ["main"]
 
 
-class _Parser(argparse.ArgumentParser):
-    def error(self, message):  # one line, exit 2
-        sys.stderr.write(f"smartbeam: error: {message} (see `{self.prog} --help`)\n")
-        raise SystemExit(2)
-
-
 def _load_spec(path, elements=None, theory=None):
-    import dataclasses
-
-    from .beam.paper import paper_beam
-
     if path is None:
         spec = paper_beam()
     else:
-        from .io.study_config import load_study
-
         spec = load_study(path).beam  # a beam file is a study file without study tables
     changes = {}
     if elements is not None:
@@ -43,8 +40,6 @@ def _load_spec(path, elements=None, theory=None):
 
 
 def _cmd_modes(args) -> int:
-    from .beam.assembly import assemble
-
     if args.count < 1:
         raise ConfigError("--count", args.count, "must be >= 1")
     spec = _load_spec(args.config, args.elements, args.theory)
@@ -63,8 +58,6 @@ def _cmd_config(args) -> int:
     if not args.example:
         raise ConfigError("config", "", "use `smartbeam config --example` to print the "
                           "paper's configuration")
-    from .io.study_config import example_study_toml
-
     sys.stdout.write(example_study_toml())
     return 0
 
@@ -98,24 +91,13 @@ class _Progress:
 
 
 def _cmd_run(args) -> int:
-    from .io.outdir import atomic_outdir, check_outdir
-    from .report.write import parse_formats, write_outputs
-    from .study.run import run_study
-
     try:
         formats = parse_formats(args.format)
     except ConfigError as e:                       # the library names the parameter
         raise ConfigError("--format", e.value, e.reason) from None
     if args.outdir is not None:
         check_outdir(args.outdir, args.force)          # fail before the work, not after
-    if args.study is None:
-        from .study.spec import paper_study
-
-        study = paper_study()
-    else:
-        from .io.study_config import load_study
-
-        study = load_study(args.study)
+    study = paper_study() if args.study is None else load_study(args.study)
     bar = _Progress(args.quiet)
     try:
         with atomic_outdir(args.outdir, force=args.force) as out:
@@ -137,9 +119,9 @@ def _cmd_run(args) -> int:
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = _Parser(prog="smartbeam", description="Robust vibration control of smart beams.")
+    p = Parser(prog="smartbeam", description="Robust vibration control of smart beams.")
     p.add_argument("--version", action="version", version=f"smartbeam {__version__}")
-    sub = p.add_subparsers(dest="command", parser_class=_Parser)
+    sub = p.add_subparsers(dest="command", parser_class=Parser)
     m = sub.add_parser("modes", help="table of natural frequencies (Hz)")
     m.add_argument("config", nargs="?", help="beam TOML file (default: the paper's beam)")
     m.add_argument("--elements", type=int, help="number of elements (overrides the file)")
@@ -161,8 +143,6 @@ def _parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="replace an existing OUTDIR")
     r.add_argument("--quiet", action="store_true", help="no progress bar or messages")
     r.set_defaults(func=_cmd_run)
-    from .sweep.cli import add_sweep_parser
-
     add_sweep_parser(sub)
     return p
 
@@ -170,28 +150,7 @@ def _parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     """Entry point of the ``smartbeam`` command."""
-    parser = _parser()
-    args = parser.parse_args(argv)
-    if args.command is None:
-        parser.print_help()
-        return 2
-    warnings.simplefilter("default")
-    warnings.showwarning = _one_line_warning
-    try:
-        return int(args.func(args) or 0)
-    except ConfigError as e:
-        sys.stderr.write(f"smartbeam: error: {e}\n")
-        return 2
-    except SmartBeamError as e:
-        sys.stderr.write(f"smartbeam: error: {type(e).__name__}: {e}\n")
-        return 1
-    except KeyboardInterrupt:
-        sys.stderr.write("smartbeam: interrupted\n")
-        return 130
-
-
-def _one_line_warning(message, category, filename, lineno, file=None, line=None):
-    sys.stderr.write(f"smartbeam: warning: {message}\n")
+    return run(_parser(), argv)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -1,6 +1,6 @@
 """Write every output of a study into a folder: report, figures, summary and exports.
 
-Used by ``smartbeam run`` inside :func:`smartbeam.io.outdir.atomic_outdir`; it writes into
+Used by ``smartbeam run`` inside :func:`smartbeam._outdir.atomic_outdir`; it writes into
 whatever folder it is given, so a caller that wants atomicity passes the temporary one.
 """
 

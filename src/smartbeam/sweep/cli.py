@@ -12,7 +12,10 @@ import contextlib
 import sys
 from pathlib import Path
 
+from .._cli_common import Parser, run
 from ..errors import ConfigError
+from .run import run_sweep
+from .spec import load_sweep
 
 __all__ = ["add_sweep_parser", "main"]
 
@@ -38,9 +41,6 @@ def _connect(address: str):
 
 
 def _cmd_sweep(args) -> int:
-    from .run import run_sweep
-    from .spec import load_sweep
-
     if args.scheduler is not None and "://" not in args.scheduler:
         raise ConfigError("--scheduler", args.scheduler, "must be a scheduler address such "
                           "as tcp://HOST:8786")
@@ -94,9 +94,9 @@ def add_sweep_parser(subparsers):
 
 def main(argv=None) -> int:
     """``python -m smartbeam.sweep.cli sweep ...`` (same behaviour as ``smartbeam sweep``)."""
-    from ..cli import main as smartbeam_main
-
-    return smartbeam_main(argv)
+    parser = Parser(prog="smartbeam", description="Robust vibration control of smart beams.")
+    add_sweep_parser(parser.add_subparsers(dest="command", parser_class=Parser))
+    return run(parser, argv)
 
 
 if __name__ == "__main__":  # pragma: no cover
