@@ -13,8 +13,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 import smartbeam as sb
+from smartbeam import _outdir as od
 from smartbeam.errors import ConfigError
-from smartbeam.io import outdir as od
 from smartbeam.report import figures as F
 
 # dotted paths summary.json must have (issue 6)

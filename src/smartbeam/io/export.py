@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from ..errors import ConfigError
-from ..study.result import jsonable
+from ..study.jsonable import jsonable
 from ..systems._ss import held_system
 
 __all__ = ["write_json", "write_summary", "write_mat", "write_netcdf", "mat_data",

@@ -14,6 +14,7 @@ import html
 import io
 
 from .comparison import fmt, get, paper_comparison
+from .figures import DPI
 
 __all__ = ["render_html", "figure_png", "CSS"]
 
@@ -46,8 +47,6 @@ _SECTIONS = (("summary", "Summary"), ("model", "Model and natural frequencies"),
 
 def figure_png(fig, dpi=None) -> bytes:
     """PNG bytes of a matplotlib Figure (Agg, no pyplot)."""
-    from .figures import DPI
-
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi or DPI)
     return buf.getvalue()

@@ -12,7 +12,11 @@ from pathlib import Path
 
 from .._cores import usable_cores
 from ..errors import ConfigError
-from .html import figure_png
+from ..io.export import atomic_write, write_json, write_mat, write_netcdf
+from ..io.study_config import study_to_dict
+from ..io.toml import dumps
+from .html import figure_png, render_html
+from .study_figures import study_figures
 
 __all__ = ["write_outputs", "FORMATS", "DEFAULT_FORMATS", "parse_formats"]
 
@@ -60,10 +64,6 @@ def _render(entries):
 
 
 def _report(result, folder: Path, summary: dict, svg: bool, progress, timings) -> list[Path]:
-    from ..io.export import atomic_write
-    from .html import render_html
-    from .study_figures import study_figures
-
     t0 = time.perf_counter()
     entries = study_figures(result)
     figdir = folder / "figures"
@@ -110,10 +110,6 @@ def write_outputs(result, folder, formats=DEFAULT_FORMATS, *, svg: bool = False,
     dict
         ``{"files": [paths], "timings_s": {phase: seconds}}``.
     """
-    from ..io.export import atomic_write, write_json, write_mat, write_netcdf
-    from ..io.study_config import study_to_dict
-    from ..io.toml import dumps
-
     formats = tuple(formats)
     for f in formats:
         if f not in FORMATS:

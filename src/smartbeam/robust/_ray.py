@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..systems.freqresp import freqresp
 from ._mu_lower import verify_perturbation
 from ._svd import svd
 
@@ -176,8 +177,6 @@ def ray_search(sys, sizes, *, t_max: float = 100.0, per_edge: int = 5, refine: i
 
 def _certify(loop: _Loop, sys, sizes, d, t) -> RayResult | None:
     """The crossing pole's frequency and the verified perturbation at it."""
-    from ..systems.freqresp import freqresp
-
     delta = t * d
     Acl = loop.closed(delta)
     if Acl is None:

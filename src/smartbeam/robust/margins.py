@@ -28,6 +28,8 @@ import numpy as np
 
 from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num, percent
 from .._threads import with_blas_threads
+from ..errors import ConfigError
+from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ._loops import (
     DESIGN_MODEL_NOTE,
@@ -36,6 +38,8 @@ from ._loops import (
     require_stable,
     sweep_system,
 )
+from ._ray import ray_search
+from .mu import solve
 from .uncertainty import CHANNELS, UncertainPlant
 
 __all__ = ["StabilityMargin", "robstab"]
@@ -190,10 +194,6 @@ def _parameter_search(Md, up: UncertainPlant, rtol: float, max_time: float):
     """(omega_c, MuBounds) from :func:`ray_search`, or None if it finds nothing."""
     from dataclasses import replace
 
-    from ..systems.freqresp import freqresp
-    from ._ray import ray_search
-    from .mu import solve
-
     rr = ray_search(Md, [b.n for b in up.blocks], max_time=max_time)
     if rr is None:
         return None
@@ -272,8 +272,6 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
     t0 = time.monotonic()
     up = uncertain_plant
     if not isinstance(up, UncertainPlant):
-        from ..errors import ConfigError
-
         raise ConfigError("uncertain_plant", type(up).__name__,
                           "must be an UncertainPlant (sb.uncertain_plant)")
     k = controller_arrays(controller, up.ny, up.nu)

@@ -18,6 +18,7 @@ import scipy.linalg as sla
 
 from .._summary_repr import Summary, SummaryRepr, num, structure_text
 from .._threads import with_blas_threads
+from ..errors import ConfigError
 from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
 from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
@@ -311,8 +312,6 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
 
 def _check_options(s: Structure, warm_start, rtol, max_time, seed):
     """ConfigError for options that would silently give a looser or meaningless result."""
-    from ..errors import ConfigError
-
     if warm_start is not None:
         if not isinstance(warm_start, MuBounds):
             raise ConfigError("warm_start", type(warm_start).__name__,

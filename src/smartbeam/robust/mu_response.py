@@ -16,8 +16,9 @@ import numpy as np
 
 from .._summary_repr import Summary, SummaryRepr, array_text, num, structure_text
 from .._threads import with_blas_threads
-from ..errors import AssumptionError, ConfigError
+from ..errors import AssumptionError, ConfigError, ConvergenceError
 from ..systems._ss import as_arrays
+from ..systems.freqresp import freqresp
 from .blocks import as_structure
 from .mu import MuBounds, recertify, solve
 
@@ -72,8 +73,6 @@ def auto_grid(A: np.ndarray, n_log: int = 200, per_pole: int = 15) -> np.ndarray
 
 
 def _freqresp(arrays, omega):
-    from ..systems.freqresp import freqresp
-
     return freqresp((arrays.A, arrays.B, arrays.C, arrays.D), omega)
 
 
@@ -132,8 +131,6 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
     elsewhere); no frequency is refined below it, and refinement ends once the largest upper
     bound is within ``rtol`` of it.
     """
-    from ..errors import ConvergenceError
-
     K = G.shape[2]
     res, prev = [], None
     for k in range(K):

@@ -36,6 +36,7 @@ from ..errors import ConfigError
 from ..systems._ss import as_arrays
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
+from ..systems.norms import hinfnorm
 from ._loops import (
     DESIGN_MODEL_NOTE,
     controller_arrays,
@@ -273,7 +274,6 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         sw = sweep_system(sysw, blocks, grid, rtol=rtol, max_time=max_time, refine=refine,
                           full_curves=full_curves)
         S = (sysw[0], sysw[1][:, nd:], sysw[2][nd:], sysw[3][nd:, nd:])
-        from ..systems.norms import hinfnorm
 
         Gs = freqresp(S, sw.omega)
         nominal = svd(np.moveaxis(Gs, -1, 0), compute_uv=False)[:, 0]

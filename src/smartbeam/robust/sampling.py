@@ -28,6 +28,7 @@ from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ._loops import controller_arrays, stability_tol
 from ._svd import svd
+from .performance import _weight
 from .uncertainty import CHANNELS, UncertainPlant
 
 __all__ = ["SampledRobustness", "sample_robustness"]
@@ -148,7 +149,6 @@ def _weight_response(weight):
     """|w_p(j w)| as a function of w (None without a weight)."""
     if weight is None:
         return None
-    from .performance import _weight
 
     kind, W = _weight(weight)
     if kind == "ss":

@@ -17,6 +17,8 @@ import numpy as np
 from .._threads import with_blas_threads
 from ..beam.model import StructuralModel
 from ..errors import ConfigError
+from ..systems.plant import GeneralizedPlant
+from ..systems.plant import plant as make_plant
 from . import _engine
 from ._controller import controller_arrays
 from ._discretize import controller_zoh, discrete_controller, modal_exact
@@ -89,9 +91,6 @@ class _Setup:
 
     def __init__(self, model, load, plant, t_end, dt, voltage_limit, x0, sensor_noise,
                  controllers, fast_poles="keep"):
-        from ..systems.plant import GeneralizedPlant
-        from ..systems.plant import plant as make_plant
-
         if not isinstance(model, StructuralModel):
             raise ConfigError("model", type(model).__name__, "must be a StructuralModel")
         if plant is None:

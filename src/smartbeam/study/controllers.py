@@ -5,8 +5,11 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import SmartBeamError
+from ..synthesis import h2 as h2_module
+from ..synthesis import hinf as hinf_module
 from ..systems._ss import held_system, to_statespace
 from ..systems.lft import lft_arrays
+from ..systems.norms import h2norm, hinfnorm
 from .result import ControllerOutcome
 
 __all__ = ["design_controllers", "closed_loop_outcome", "dvf_controller"]
@@ -26,16 +29,13 @@ def dvf_controller(gain: float, n: int):
 
 def design_controllers(study, P, up, errors: dict) -> dict:
     """Design every enabled controller; failures go to ``errors`` and give K = None."""
-    from ..synthesis.h2 import h2syn
-    from ..synthesis.hinf import hinfsyn
-
     ctrls: dict[str, tuple] = {"none": (None, None)}
     if study.dvf.enabled:
         ctrls["DVF"] = (dvf_controller(study.dvf.gain, P.nu), None)
     h2 = hinf = None
     if study.h2.enabled:
         try:
-            h2 = h2syn(P)
+            h2 = h2_module.h2syn(P)
             ctrls["H2"] = (h2.K, None)
         except SmartBeamError as e:
             msg = f"{type(e).__name__}: {e}"
@@ -44,8 +44,8 @@ def design_controllers(study, P, up, errors: dict) -> dict:
     hinf_plant = P.sys if study.hinf.setup == "nominal" else up.sys
     if study.hinf.enabled:
         try:
-            hinf = hinfsyn(hinf_plant, nmeas=P.ny, ncon=P.nu, rtol=study.hinf.rtol,
-                           backoff=study.hinf.backoff)
+            hinf = hinf_module.hinfsyn(hinf_plant, nmeas=P.ny, ncon=P.nu,
+                                       rtol=study.hinf.rtol, backoff=study.hinf.backoff)
             ctrls["Hinf"] = (hinf.K, None)
         except SmartBeamError as e:
             msg = f"{type(e).__name__}: {e}"
@@ -61,8 +61,6 @@ def _modes(poles: np.ndarray, n: int = 8) -> tuple:
 
 def closed_loop_outcome(name, K, P, error=None) -> ControllerOutcome:
     """Closed loop of ``K`` on the nominal plant: poles, modes, H2 and H-infinity norms."""
-    from ..systems.norms import h2norm, hinfnorm
-
     if K is None:
         sys = held_system(P, "sys")
         A = np.asarray(sys.A)

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..systems._ss import as_arrays
+from ..systems.freqresp import freqresp
 from .result import SensitivityCurves
 
 __all__ = ["performance_weight", "sensitivity_curves", "study_omega"]
@@ -34,8 +35,6 @@ def study_omega(study, model) -> np.ndarray:
 
 def sensitivity_curves(P, K, weight, study) -> SensitivityCurves:
     """sigma(S) and sigma(T) at the plant output, S = (I - G K)^-1 (positive feedback)."""
-    from ..systems.freqresp import freqresp
-
     omega = study_omega(study, P.model)
     s = as_arrays(P)
     A, B, C, D = s.A, s.B, s.C, s.D

@@ -19,7 +19,10 @@ from concurrent.futures import ProcessPoolExecutor
 
 from .._cores import one_blas_thread, usable_cores
 from ..errors import SmartBeamError
+from ..robust import margins, performance, sampling
 from ..robust.performance import _weight as _weight_parts
+from ..robust.uncertainty import uncertain_plant
+from ..systems._ss import as_arrays
 
 __all__ = ["mu_analyses", "default_workers", "MuPhase"]
 
@@ -46,16 +49,13 @@ def _in_dask_worker() -> bool:
 
 def _robust_stability(up, K, analysis):
     """(margin or error text, samples or error text, error text or None)."""
-    from ..robust.margins import robstab
-    from ..robust.sampling import sample_robustness
-
     err = None
     try:
-        m = robstab(up, K, max_time=analysis.mu_time_limit)
+        m = margins.robstab(up, K, max_time=analysis.mu_time_limit)
     except SmartBeamError as e:
         m = err = f"{type(e).__name__}: {e}"
     try:
-        s = sample_robustness(up, K, n=analysis.samples, seed=analysis.seed,
+        s = sampling.sample_robustness(up, K, n=analysis.samples, seed=analysis.seed,
                               margin=None if isinstance(m, str) else m,
                               max_time=analysis.mu_time_limit)
     except SmartBeamError as e:
@@ -65,11 +65,10 @@ def _robust_stability(up, K, analysis):
 
 def _robust_performance(up, K, weight, analysis):
     """(result or error text, error text or None)."""
-    from ..robust.performance import robust_performance
-
     try:
-        return robust_performance(up, K, weight, band_rad_s=tuple(analysis.band_rad_s),
-                                  max_time=analysis.mu_time_limit), None
+        return performance.robust_performance(up, K, weight,
+                                              band_rad_s=tuple(analysis.band_rad_s),
+                                              max_time=analysis.mu_time_limit), None
     except SmartBeamError as e:
         msg = f"{type(e).__name__}: {e}"
         return msg, msg
@@ -77,7 +76,6 @@ def _robust_performance(up, K, weight, analysis):
 
 def _task(kind, up, K, weight, analysis):
     if isinstance(up, tuple):        # in a worker process: rebuild from picklable parts
-        from ..robust.uncertainty import uncertain_plant
 
         model, unc, kw = up
         up = uncertain_plant(model, unc, **kw)
@@ -87,17 +85,13 @@ def _task(kind, up, K, weight, analysis):
 
 
 def _arrays(K):
-    from ..systems._ss import as_arrays
-
     k = as_arrays(K, "controller")
     return (k.A, k.B, k.C, k.D)
 
 
 def _warm_up() -> None:
-    """Import the analysis modules in a fresh worker (overlaps the model and design phases)."""
-    import smartbeam.robust.margins  # noqa: F401
-    import smartbeam.robust.performance  # noqa: F401
-    import smartbeam.robust.sampling  # noqa: F401
+    """Import the analysis modules in a fresh worker (overlaps the model and design phases):
+    unpickling this function imports this module, which imports them at its top."""
 
 
 class MuPhase:

@@ -7,16 +7,17 @@ headline numbers into the nested dict written as ``summary.json``.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 
 from .._summary_repr import Summary, SummaryRepr, first_line, num
+from .jsonable import jsonable
+from .summary import summarize
 
 __all__ = ["ControllerOutcome", "SensitivityCurves", "LoadOutcome", "SpilloverVerdict",
-           "Claim", "StudyResult", "CONTROLLERS"]
+           "Claim", "StudyResult", "CONTROLLERS", "jsonable"]
 
 CONTROLLERS = ("none", "DVF", "H2", "Hinf")
 
@@ -117,8 +118,6 @@ class StudyResult(SummaryRepr):
 
     def summary(self) -> dict:
         """Headline numbers as a JSON-ready nested dict (non-finite -> "inf"/"nan")."""
-        from .summary import summarize
-
         return summarize(self)
 
     def _summary(self) -> Summary:
@@ -161,25 +160,3 @@ class StudyResult(SummaryRepr):
         for k, v in list(self.errors.items())[:2]:
             s.row(f"error {k}", first_line(v, 70))
         return s
-
-
-def jsonable(x):
-    """Recursively convert numpy scalars/arrays and non-finite floats for JSON."""
-    if isinstance(x, dict):
-        return {str(k): jsonable(v) for k, v in x.items()}
-    if isinstance(x, list | tuple):
-        return [jsonable(v) for v in x]
-    if isinstance(x, np.ndarray):
-        return jsonable(x.tolist())
-    if isinstance(x, np.bool_ | bool):
-        return bool(x)
-    if isinstance(x, np.integer):
-        return int(x)
-    if isinstance(x, float | np.floating):
-        v = float(x)
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return v
-    return x

@@ -14,9 +14,13 @@ from dataclasses import replace
 import numpy as np
 
 from .._threads import with_blas_threads
+from .._version import __version__
 from ..beam.assembly import assemble
+from ..robust.uncertainty import ParametricUncertainty, uncertain_plant
+from ..simulation.simulate import simulate_many
 from ..systems._ss import held_system
 from ..systems.lft import lft_arrays
+from ..systems.plant import plant as make_plant
 from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
 from .mu_phase import MuPhase, default_workers
@@ -50,8 +54,6 @@ class _Clock:
 def _provenance(study: Study) -> dict:
     import scipy
 
-    from .._version import __version__
-
     return {"smartbeam": __version__, "study_hash": hashlib.sha256(repr(study).encode())
             .hexdigest()[:16], "seeds": {"analysis": study.analysis.seed,
                                          **{c.name: dict(c.params).get("seed") for c in
@@ -77,8 +79,6 @@ def _ratio(reference: float, value: float) -> float:
 
 
 def _simulations(model, plant, outcomes, study):
-    from ..simulation.simulate import simulate_many
-
     ctrls = {name: o.K for name, o in outcomes.items() if name == "none" or o.stable}
     a = study.analysis
     loads = {}
@@ -100,8 +100,6 @@ def _simulations(model, plant, outcomes, study):
 
 
 def _spillover(truth, plant, outcomes, study):
-    from ..systems.plant import plant as make_plant
-
     Pt = make_plant(truth, measurement=plant.measurement, voltage_weight=plant.voltage_weight,
                     sensor_noise=plant.sensor_noise)
     out = {}
@@ -193,9 +191,6 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         core, up to the number of analyses, and 1 inside a daemonic process (a Dask worker).
         The numbers do not depend on it.
     """
-    from ..robust.uncertainty import ParametricUncertainty, uncertain_plant
-    from ..systems.plant import plant as make_plant
-
     study = paper_study() if study is None else study
     t0 = time.perf_counter()
     clock, errors = _Clock(progress), {}

@@ -13,9 +13,11 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
-from ..beam.paper import paper_beam
-from ..beam.spec import SmartBeam, _number
+from ..beam.assembly import assemble
+from ..beam.paper import PAPER_TABLE_1, paper_beam
+from ..beam.spec import ModalDamping, SmartBeam, _number
 from ..errors import ConfigError
+from ..simulation.loads import Impulse, PeriodicImpulse, Sinusoid, WhiteNoise
 
 __all__ = ["Study", "Weights", "H2Design", "HinfDesign", "DVFDesign", "LoadCase", "Analysis",
            "Uncertainty", "paper_study", "ASSUMPTIONS", "LOAD_KINDS"]
@@ -139,10 +141,8 @@ class LoadCase:
 
     def build(self):
         """The load object of :mod:`smartbeam.simulation.loads`."""
-        from ..simulation import loads as L
-
-        cls = {"impulse": L.Impulse, "sinusoid": L.Sinusoid,
-               "periodic-impulse": L.PeriodicImpulse, "white-noise": L.WhiteNoise}[self.kind]
+        cls = {"impulse": Impulse, "sinusoid": Sinusoid,
+               "periodic-impulse": PeriodicImpulse, "white-noise": WhiteNoise}[self.kind]
         try:
             return cls(**dict(self.params))
         except ConfigError as e:
@@ -252,8 +252,6 @@ def paper_study(**changes) -> Study:
     """The paper's study with the documented defaults (the loads follow the beam's f1)."""
     from dataclasses import replace
 
-    from ..beam.assembly import assemble
-
     s = replace(Study(), **changes) if changes else Study()
     if not s.loads:
         f1 = float(assemble(s.beam).natural_frequencies(1)[0])
@@ -292,8 +290,6 @@ def _pct(x: float) -> str:
 
 
 def _damping_text(d) -> str:
-    from ..beam.spec import ModalDamping
-
     if isinstance(d, ModalDamping):
         r = d.ratios
         if len(r) == 1:
@@ -308,25 +304,23 @@ def _damping_text(d) -> str:
 
 
 def _piezo_texts(beam) -> list[str]:
-    from ..beam.paper import PAPER_TABLE_1 as T
-
     out = []
     if beam.piezo is not None and beam.patches:
         widths = sorted({p.width for p in beam.patches})
         w = (f"width {_g(widths[0])} m" if len(widths) == 1 else
              "widths " + ", ".join(f"{_g(x)}" for x in widths) + " m")
-        w += (" from Table 1" if widths == [T["piezo_width"]] else
-              f" (Table 1: {_g(T['piezo_width'])} m)")
+        w += (" from Table 1" if widths == [PAPER_TABLE_1["piezo_width"]] else
+              f" (Table 1: {_g(PAPER_TABLE_1['piezo_width'])} m)")
         dens = ("the host's density, as the paper states" if beam.piezo.density ==
                 beam.material.density else f"density {_g(beam.piezo.density)} kg/m^3 (the "
                 "paper assumes the host's)")
         out.append(f"Piezo layers: {w} and {dens}.")
-    if beam.material.density == T["density"]:
-        out.append(f"Table 1's density {_g(T['density'])} 'kg/m' is read as kg/m^3 "
+    if beam.material.density == PAPER_TABLE_1["density"]:
+        out.append(f"Table 1's density {_g(PAPER_TABLE_1['density'])} 'kg/m' is read as kg/m^3 "
                    "(aluminium).")
     else:
         out.append(f"Host density {_g(beam.material.density)} kg/m^3 (Table 1: "
-                   f"{_g(T['density'])}, read as kg/m^3).")
+                   f"{_g(PAPER_TABLE_1['density'])}, read as kg/m^3).")
     return out
 
 
@@ -341,8 +335,6 @@ def _nodes_text(nodes, boundary: str) -> str:
 
 def _first_frequency(beam) -> float | None:
     try:
-        from ..beam.assembly import assemble
-
         return float(assemble(beam).natural_frequencies(1)[0])
     except Exception:  # noqa: BLE001 - only loses a note in a text
         return None

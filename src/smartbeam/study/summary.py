@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .result import jsonable
+from .jsonable import jsonable
 
 __all__ = ["summarize"]
 

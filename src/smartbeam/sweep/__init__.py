@@ -10,16 +10,7 @@ returns the headline numbers of ``summary.json``; the client writes one file per
 
 from __future__ import annotations
 
+from .run import run_sweep
+from .spec import Placement, SweepSpec, load_sweep, sweep_from_dict
+
 __all__ = ["SweepSpec", "Placement", "load_sweep", "sweep_from_dict", "run_sweep"]
-
-
-def __getattr__(name: str):
-    if name in ("SweepSpec", "Placement", "load_sweep", "sweep_from_dict"):
-        from . import spec
-
-        return getattr(spec, name)
-    if name == "run_sweep":
-        from .run import run_sweep
-
-        return run_sweep
-    raise AttributeError(f"module 'smartbeam.sweep' has no attribute {name!r}")

@@ -1,7 +1,7 @@
 """The task a worker runs for one sweep point: build the study, run it, return the numbers.
 
-Workers import this module by name (``smartbeam.sweep.points.execute_point``), so it imports
-nothing heavy at module level; the study machinery is loaded inside the task. A task never
+Workers import this module by name (``smartbeam.sweep.points.execute_point``); it imports the
+study machinery, but neither dask, xarray nor a plotting library. A task never
 raises: an exception becomes ``status = "failed"`` with its message, so one bad point cannot
 stop a sweep.
 """
@@ -14,6 +14,9 @@ import re
 import socket
 import time
 import traceback
+
+from ..io.study_config import study_from_dict
+from ..study.run import run_study
 
 __all__ = ["execute_point", "study_summary", "flatten_summary"]
 
@@ -36,9 +39,6 @@ def study_summary(study_tables: dict) -> dict:
     dict
         :meth:`smartbeam.study.result.StudyResult.summary` (the ``summary.json`` content).
     """
-    from ..io.study_config import study_from_dict
-    from ..study.run import run_study
-
     return run_study(study_from_dict(study_tables)).summary()
 
 

@@ -32,6 +32,8 @@ from dataclasses import dataclass
 from functools import cached_property
 
 from ..errors import ConfigError
+from ..io.config import read_toml
+from ..io.study_config import _LOAD_FIELDS, StudyFile, study_from_dict, study_to_dict
 from .placement import Placement
 
 __all__ = ["Placement", "SweepSpec", "sweep_from_dict", "load_sweep", "MAX_POINTS"]
@@ -56,8 +58,6 @@ def _tables() -> dict[str, set[str]]:
     """Keys of each fixed study table, from the study file's schema."""
     import typing
 
-    from ..io.study_config import StudyFile
-
     out = {}
     for name, f in StudyFile.model_fields.items():
         for t in (f.annotation, *typing.get_args(f.annotation)):
@@ -67,8 +67,6 @@ def _tables() -> dict[str, set[str]]:
 
 
 def _known_paths(full: dict) -> list[str]:
-    from ..io.study_config import _LOAD_FIELDS
-
     paths = [f"{t}.{k}" for t, keys in _tables().items() if t != "patches" for k in keys]
     paths += ["patches"] + [f"patches[{i}]{s}" for i in range(len(full["patches"]))
                             for s in ("", ".start", ".end", ".width", ".thickness")]
@@ -267,8 +265,6 @@ def _placement(sweep: dict, spec_full: dict, base_study):
 
 
 def _check_point(spec: SweepSpec, i: int, where: str, path: str | None = None):
-    from ..io.study_config import study_from_dict
-
     try:
         study_from_dict(spec.study_dict(i))
     except ConfigError as e:
@@ -302,8 +298,6 @@ def sweep_from_dict(data: dict, source: str | None = None) -> SweepSpec:
     >>> s.study_dict(1)["uncertainty"], s.study_dict(1)["beam"]
     ({'stiffness': 0.1}, {'n_elements': 8})
     """
-    from ..io.study_config import study_from_dict, study_to_dict
-
     if not isinstance(data, dict) or "sweep" not in data:
         raise ConfigError("sweep", None, "a sweep file needs a [sweep] table with axes")
     sweep, base = data["sweep"], {k: v for k, v in data.items() if k != "sweep"}
@@ -345,6 +339,4 @@ def sweep_from_dict(data: dict, source: str | None = None) -> SweepSpec:
 
 def load_sweep(path) -> SweepSpec:
     """Read and validate a sweep file (see the module docstring for the layout)."""
-    from ..io.config import read_toml
-
     return sweep_from_dict(read_toml(path), source=str(path))

@@ -22,6 +22,7 @@ from pathlib import Path
 
 from ..errors import ConfigError
 from ..io.export import atomic_path, atomic_write
+from .table import to_csv, to_dataset
 
 __all__ = ["PointStore"]
 
@@ -139,14 +140,10 @@ class PointStore:
     # -- outputs --------------------------------------------------------------------------
     def dataset(self):
         """The records as an ``xarray.Dataset`` (see :func:`smartbeam.sweep.table.to_dataset`)."""
-        from .table import to_dataset
-
         return to_dataset(self.spec, self.records)
 
     def write_outputs(self):
         """Write ``results.nc`` and ``results.csv`` (atomically); return the Dataset."""
-        from .table import to_csv
-
         ds = self.dataset()
         if self.directory is not None:
             atomic_write(self.directory / "results.csv",

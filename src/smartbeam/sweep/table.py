@@ -16,6 +16,8 @@ import io
 import json
 import re
 
+from .._version import __version__
+
 __all__ = ["to_dataset", "to_csv", "coordinate_name"]
 
 _NAME = re.compile(r"[^A-Za-z0-9_]")
@@ -92,8 +94,6 @@ def to_dataset(spec, records: dict):
     """The sweep's ``xarray.Dataset``; see the module docstring for its layout."""
     import numpy as np
     import xarray as xr
-
-    from .._version import __version__
 
     cols = {k: _column(v) for k, v in _columns(spec, records).items()}
     attrs = {"sweep_hash": spec.hash, "mode": spec.mode, "n_points": spec.n_points,

@@ -23,6 +23,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from ..errors import AssumptionError
+
 __all__ = ["Parts", "remove_d22", "restore_d22", "normalize", "unnormalize", "parrott",
            "shift", "mobius", "add_feedthrough"]
 
@@ -69,7 +71,6 @@ def restore_d22(K, D22):
         return K
     Mi = np.eye(Dk.shape[0]) + Dk @ D22
     if np.linalg.cond(Mi) > 1e12:
-        from ..errors import AssumptionError
         raise AssumptionError("the controller's feedthrough Dk and the plant's D22 make the "
                               "loop ill-posed (I + Dk D22 singular)")
     MCk = np.linalg.solve(Mi, Ck)

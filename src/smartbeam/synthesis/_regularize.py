@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..errors import ConfigError
 from . import _normalize as nz
 
 __all__ = ["regularize_parts", "DEFAULT_RELATIVE_EPS"]
@@ -32,7 +33,6 @@ def regularize_parts(p: nz.Parts, report, regularize):
     """(plant, {"D12": eps, "D21": eps}) with the needed regularization applied."""
     if regularize is False or regularize is None:
         return p, {}
-    from ..errors import ConfigError
 
     if not isinstance(regularize, bool) and not (
             isinstance(regularize, int | float) and regularize > 0):

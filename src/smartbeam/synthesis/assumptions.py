@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..errors import AssumptionError
 from ..systems._ss import partition
 
 __all__ = ["AssumptionItem", "AssumptionReport", "check_assumptions"]
@@ -70,8 +71,6 @@ class AssumptionReport:
 
     def raise_if_failed(self, skip=()):
         """Raise :class:`~smartbeam.errors.AssumptionError` listing every failed item."""
-        from ..errors import AssumptionError
-
         bad = [i for i in self.failed if i.name not in skip]
         if bad:
             raise AssumptionError("; ".join(f"[{i.name}] {i.message}" for i in bad))

@@ -32,6 +32,7 @@ from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, pee
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConvergenceError
 from ..systems._ss import lazy_statespace, partition
+from ..systems.norms import h2norm
 from . import _normalize as nz
 from ._certify import closed_loop, controller_ss, spectral_abscissa
 from ._modal import modal_basis, to_modal
@@ -197,7 +198,6 @@ def h2syn(P, nmeas=None, ncon=None, *, rtol=1e-5) -> H2Result:
     Kss = controller_ss(K, nmeas, ncon)
     cl = closed_loop(P, Kss, nmeas, ncon)
     alpha = spectral_abscissa(cl)
-    from ..systems.norms import h2norm
 
     achieved = h2norm(cl) if alpha < 0 else np.inf
     if not (alpha < 0 and abs(achieved - norm) <= rtol * norm + atol):

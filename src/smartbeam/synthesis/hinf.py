@@ -24,7 +24,8 @@ import numpy as np
 from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, peek, system_text
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, InfeasibleError
-from ..systems._ss import lazy_statespace, partition
+from ..systems._ss import as_arrays, lazy_statespace, partition
+from ..systems.norms import hinfnorm
 from . import _normalize as nz
 from ._certify import closed_loop, controller_ss, spectral_abscissa
 from ._gamma import _Clock, bracket, refine
@@ -172,7 +173,6 @@ def _certify(P, Kn, back, nmeas, ncon, gamma, rtol):
     alpha = spectral_abscissa(cl)
     if not alpha < 0:
         return None, f"closed loop not stable (max Re = {alpha:.3g})"
-    from ..systems.norms import hinfnorm
 
     rn = min(1e-6, rtol / 10)
     achieved, wpk = hinfnorm(cl, rtol=rn)
@@ -291,8 +291,6 @@ def _outer_map(Su, Sy, D22):
 
 def _scale(P) -> float:
     """A size of the plant's gains: ||C|| ||B|| / (1 + ||A||) + ||D||."""
-    from ..systems._ss import as_arrays
-
     s = as_arrays(P)
     n = np.linalg.norm
     return float(n(s.C, 2) * n(s.B, 2) / (1 + n(s.A, 2)) + n(s.D, 2)) if s.nstates else float(
