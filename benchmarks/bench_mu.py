@@ -20,7 +20,8 @@ import time
 import numpy as np
 
 import smartbeam as sb
-from smartbeam.robust.performance import _sensitivity_plant, _weight, _weighted, paper_weight
+from smartbeam.beam.paper import paper_weight
+from smartbeam.robust.performance import _sensitivity_plant, _weight, _weighted
 from smartbeam.systems._ss import as_arrays
 from smartbeam.systems.freqresp import freqresp
 
@@ -85,7 +86,7 @@ def bench_lower(n_el, nfreq):
     """lower_bound on the normalized matrices of a warm-started chain: SLSQP only (old) vs
     power iteration + one SLSQP polish (new). Returns medians (s) and new/old lower ratios."""
     from smartbeam.robust._mu_lower import lower_bound
-    from smartbeam.robust.blocks import as_structure
+    from smartbeam.systems.blocks import as_structure
     _, sysw, blocks = rp_system(n_el)
     s = as_structure(blocks)
     G = freqresp(sysw, np.logspace(1, 4, nfreq))

@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 import smartbeam as sb
 from smartbeam.errors import ConfigError
 from smartbeam.robust._mu_closed_form import rank_one_mu
-from smartbeam.robust.blocks import as_structure
+from smartbeam.systems.blocks import as_structure
 
 
 def crandn(rng, *shape):

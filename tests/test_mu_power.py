@@ -13,7 +13,7 @@ from numpy.testing import assert_allclose
 import smartbeam as sb
 from smartbeam.robust._mu_lower import lower_bound
 from smartbeam.robust._mu_power import power_lower, power_search, verify_perturbation
-from smartbeam.robust.blocks import ComplexFull, RealRepeated, as_structure
+from smartbeam.systems.blocks import ComplexFull, RealRepeated, as_structure
 
 
 def _cplx(rng, shape):

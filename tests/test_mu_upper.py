@@ -13,8 +13,8 @@ from smartbeam.robust._mu_barrier import Barrier
 from smartbeam.robust._mu_scalings import lam_max, normalize, param_for
 from smartbeam.robust._mu_upper import UpperState, _cornered, gevp, initial_state, to_full
 from smartbeam.robust._square import square_form
-from smartbeam.robust.blocks import as_structure
 from smartbeam.robust.mu import solve
+from smartbeam.systems.blocks import as_structure
 
 KINDS = st.lists(st.tuples(st.sampled_from("rcf"), st.integers(1, 3)), min_size=1,
                  max_size=4)
@@ -84,7 +84,8 @@ def test_corner_detection():
 @pytest.fixture(scope="module")
 def paper_rp_matrices():
     """30 robust-performance matrices of the 4-element paper beam (H2 loop, 10/30/10 %)."""
-    from smartbeam.robust.performance import _sensitivity_plant, _weight, _weighted, paper_weight
+    from smartbeam.beam.paper import paper_weight
+    from smartbeam.robust.performance import _sensitivity_plant, _weight, _weighted
     from smartbeam.systems._ss import as_arrays
     from smartbeam.systems.freqresp import freqresp
 

@@ -222,7 +222,7 @@ def test_report_says_which_design_failed(result):
 # ---- exports --------------------------------------------------------------------------------
 
 def test_summary_json_is_strict_json_with_the_issue_paths(result, tmp_path):
-    from smartbeam.io.export import write_summary
+    from smartbeam.report.export import write_summary
 
     p = write_summary(tmp_path / "summary.json", result)
     data = json.loads(p.read_text(), parse_constant=lambda c: pytest.fail(f"bare {c}"))
@@ -241,7 +241,7 @@ def test_summary_json_is_strict_json_with_the_issue_paths(result, tmp_path):
 def test_mat_file_holds_model_controllers_and_time_data(result, tmp_path):
     import scipy.io
 
-    from smartbeam.io.export import write_mat
+    from smartbeam.report.export import write_mat
 
     m = scipy.io.loadmat(write_mat(tmp_path / "results.mat", result), squeeze_me=True,
                          struct_as_record=False)
@@ -258,7 +258,7 @@ def test_mat_file_holds_model_controllers_and_time_data(result, tmp_path):
 
 def test_netcdf_round_trips_time_histories(result, tmp_path):
     xr = pytest.importorskip("xarray")
-    from smartbeam.io.export import write_netcdf
+    from smartbeam.report.export import write_netcdf
 
     ds = xr.open_dataset(write_netcdf(tmp_path / "results.nc", result))
     r = result.loads["sinusoid"]["H2"].result

@@ -66,7 +66,7 @@ def margin(up, hinf):
 
 @pytest.fixture(scope="module")
 def perf(up, hinf):
-    from smartbeam.robust.performance import paper_weight
+    from smartbeam.beam.paper import paper_weight
 
     return sb.robust_performance(up, hinf.K, paper_weight(), omega=[1.0, 20.8, 130.0],
                                  band_rad_s=(10.0, 200.0))

@@ -8,8 +8,8 @@ import pytest
 from numpy.testing import assert_allclose
 
 import smartbeam as sb
+from smartbeam.beam.paper import paper_weight
 from smartbeam.errors import ConfigError
-from smartbeam.robust.performance import paper_weight
 from test_robstab import filtered_velocity_feedback
 
 SMALL_BOX = sb.ParametricUncertainty(mass=0.1, damping=0.2, stiffness=0.1)

@@ -6,7 +6,7 @@ from dataclasses import replace
 
 from .spec import Material, PiezoMaterial, PiezoPatch, SmartBeam
 
-__all__ = ["paper_beam", "PAPER_TABLE_1"]
+__all__ = ["paper_beam", "paper_weight", "PAPER_TABLE_1"]
 
 #: Table 1 of the paper, SI units (density read as kg/m^3: errata in docs/paper-reproduction.md).
 PAPER_TABLE_1 = {
@@ -51,3 +51,19 @@ def paper_beam(n_elements: int = 4, theory: str = "euler-bernoulli", **overrides
     spec = SmartBeam(length=length, width=t["width"], thickness=t["thickness"], material=host,
                      piezo=piezo, patches=patches, n_elements=n_elements, theory=theory)
     return replace(spec, **overrides) if overrides else spec
+
+
+def paper_weight():
+    """The paper's performance weight (Eq. 3.26), (s^2 + 2 s + 10) / (s^2 + 70 s + 0.01).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from smartbeam.systems.freqresp import freqresp
+    >>> g = freqresp(paper_weight(), [0.0, 10.0])[0, 0]
+    >>> np.round(np.abs(g), 3).tolist()
+    [1000.0, 0.13]
+    """
+    import control
+
+    return control.ss(control.tf([1.0, 2.0, 10.0], [1.0, 70.0, 0.01]))

@@ -12,9 +12,10 @@ from pathlib import Path
 
 from .._cores import usable_cores
 from ..errors import ConfigError
-from ..io.export import atomic_write, write_json, write_mat, write_netcdf
+from ..io.atomic import atomic_write
 from ..io.study_config import study_to_dict
 from ..io.toml import dumps
+from .export import write_json, write_mat, write_netcdf
 from .html import figure_png, render_html
 from .study_figures import study_figures
 

@@ -18,8 +18,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..systems.blocks import ComplexFull, RealRepeated, Structure
 from ._svd import norm2, svd
-from .blocks import ComplexFull, RealRepeated, Structure
 
 __all__ = ["full_block", "complex_repeated", "real_repeated", "rank_one_mu"]
 
@@ -76,7 +76,7 @@ def rank_one_mu(a, b, structure: Structure) -> float:
     Examples
     --------
     >>> import numpy as np
-    >>> from smartbeam.robust.blocks import as_structure, RealRepeated
+    >>> from smartbeam.systems.blocks import as_structure, RealRepeated
     >>> s = as_structure([RealRepeated(1), RealRepeated(1)])
     >>> round(rank_one_mu(np.array([1, 1j]), np.array([1, 1]), s), 6)  # z = (1, 1j)
     1.0

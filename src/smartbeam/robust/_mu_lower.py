@@ -31,10 +31,10 @@ import numpy as np
 import scipy.linalg as sla
 from scipy.optimize import minimize
 
+from ..systems.blocks import ComplexFull, RealRepeated, Structure
 from ._mu_power import _eig_near_one as _inverse_iteration
 from ._mu_power import power_search, verify_perturbation
 from ._svd import svd
-from .blocks import ComplexFull, RealRepeated, Structure
 
 __all__ = ["lower_bound", "verify_perturbation"]
 

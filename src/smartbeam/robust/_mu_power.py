@@ -37,8 +37,8 @@ import warnings
 import numpy as np
 import scipy.linalg as sla
 
+from ..systems.blocks import ComplexFull, RealRepeated, Structure
 from ._svd import norm2, svd
-from .blocks import ComplexFull, RealRepeated, Structure
 
 __all__ = ["power_lower", "power_search", "verify_perturbation"]
 
@@ -316,7 +316,7 @@ def power_lower(M: np.ndarray, s: Structure, *, warm: np.ndarray | None = None,
     Examples
     --------
     >>> import numpy as np
-    >>> from smartbeam.robust.blocks import as_structure, ComplexFull, RealRepeated
+    >>> from smartbeam.systems.blocks import as_structure, ComplexFull, RealRepeated
     >>> M = np.array([[1.0, 2.0], [0.5, -1.0]])
     >>> lo, d = power_lower(M, as_structure([RealRepeated(1), ComplexFull(1, 1)]))
     >>> round(lo, 6), bool(verify_perturbation(M, d))     # mussv: [1.414214, 1.414214]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure
+from ..systems.blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure
 
 __all__ = ["Square", "square_form"]
 

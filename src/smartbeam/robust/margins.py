@@ -29,18 +29,13 @@ import numpy as np
 from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num, percent
 from .._threads import with_blas_threads
 from ..errors import ConfigError
+from ..systems.closed_loop import DESIGN_MODEL_NOTE, controller_arrays, require_stable
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
-from ._loops import (
-    DESIGN_MODEL_NOTE,
-    Sweep,
-    controller_arrays,
-    require_stable,
-    sweep_system,
-)
+from ..systems.uncertain import CHANNELS, UncertainPlant
 from ._ray import ray_search
 from .mu import solve
-from .uncertainty import CHANNELS, UncertainPlant
+from .mu_sweep import Sweep, sweep_system
 
 __all__ = ["StabilityMargin", "robstab"]
 

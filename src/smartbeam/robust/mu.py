@@ -19,12 +19,12 @@ import scipy.linalg as sla
 from .._summary_repr import Summary, SummaryRepr, num, structure_text
 from .._threads import with_blas_threads
 from ..errors import ConfigError
+from ..systems.blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure, as_structure
 from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
 from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
 from ._square import square_form
 from ._svd import norm2
-from .blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure, as_structure
 
 __all__ = ["MuBounds", "MuScalings", "mussv"]
 

@@ -18,8 +18,9 @@ from .._summary_repr import Summary, SummaryRepr, array_text, num, structure_tex
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError, ConvergenceError
 from ..systems._ss import as_arrays
+from ..systems.blocks import as_structure
 from ..systems.freqresp import freqresp
-from .blocks import as_structure
+from ._search import golden_max
 from .mu import MuBounds, recertify, solve
 
 __all__ = ["MuResponse", "mu_response", "auto_grid"]
@@ -74,22 +75,6 @@ def auto_grid(A: np.ndarray, n_log: int = 200, per_pole: int = 15) -> np.ndarray
 
 def _freqresp(arrays, omega):
     return freqresp((arrays.A, arrays.B, arrays.C, arrays.D), omega)
-
-
-def _golden(f, a: float, b: float, iters: int = 30):
-    g = (np.sqrt(5) - 1) / 2
-    c, d = b - g * (b - a), a + g * (b - a)
-    fc, fd = f(c), f(d)
-    for _ in range(iters):
-        if fc[0] > fd[0]:
-            b, d, fd = d, c, fc
-            c = b - g * (b - a)
-            fc = f(c)
-        else:
-            a, c, fc = c, d, fd
-            d = a + g * (b - a)
-            fd = f(d)
-    return (c, fc) if fc[0] > fd[0] else (d, fd)
 
 
 def _propagate(G, s, res, j, done):
@@ -238,7 +223,7 @@ def mu_response(sys, blocks, omega=None, *, lower: bool = True, refine: bool = T
                       rtol=rtol, full=False, max_newton=40, max_time=5.0, target=floor)
             return b.upper, b, x
         a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
-        _, (_, bnd, x) = _golden(f, a, b, iters=12)
+        _, (_, bnd, x) = golden_max(f, a, b, iters=12)
         g = _freqresp(arrays, [x])[:, :, 0]
         bnd = solve(g, s, lower=lower, warm_start=bnd, rtol=rtol, full=True,
                     target=max(float(up.max()), floor),

@@ -17,7 +17,7 @@ stability) holds exactly when :math:`\sup_\omega \mu_{\hat\Delta}(N(j\omega)) < 
 
 Reported beside mu: the nominal performance :math:`\bar\sigma(w_p S(j\omega))` and the
 unstructured bound :math:`\bar\sigma(N(j\omega))` (Figure 18 style, with the balanced
-factorization of :mod:`smartbeam.robust.uncertainty`). The paper's weight (Eq. 3.26) has
+factorization of :mod:`smartbeam.systems.uncertain`). The paper's weight (Eq. 3.26) has
 :math:`|w_p(0)| = 1000` while :math:`S(0) = I` for the rate (voltage) sensors, so every
 controller has nominal peak >= 1000 on the whole axis (see docs/uncertainty.md).
 """
@@ -30,26 +30,22 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._moved import moved
 from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num
 from .._threads import with_blas_threads
 from ..errors import ConfigError
 from ..systems._ss import as_arrays
+from ..systems.blocks import ComplexFull
+from ..systems.closed_loop import DESIGN_MODEL_NOTE, controller_arrays, require_stable
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.norms import hinfnorm
-from ._loops import (
-    DESIGN_MODEL_NOTE,
-    controller_arrays,
-    require_stable,
-    sweep_response,
-    sweep_system,
-)
+from ..systems.uncertain import UncertainPlant
 from ._svd import svd
-from .blocks import ComplexFull
 from .mu_response import auto_grid
-from .uncertainty import UncertainPlant
+from .mu_sweep import sweep_response, sweep_system
 
-__all__ = ["RobustPerformance", "robust_performance", "paper_weight"]
+__all__ = ["RobustPerformance", "robust_performance"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -125,22 +121,6 @@ class RobustPerformance(SummaryRepr):
         return s
 
 
-def paper_weight():
-    """The paper's performance weight (Eq. 3.26), (s^2 + 2 s + 10) / (s^2 + 70 s + 0.01).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from smartbeam.systems.freqresp import freqresp
-    >>> g = freqresp(paper_weight(), [0.0, 10.0])[0, 0]
-    >>> np.round(np.abs(g), 3).tolist()
-    [1000.0, 0.13]
-    """
-    import control
-
-    return control.ss(control.tf([1.0, 2.0, 10.0], [1.0, 70.0, 0.01]))
-
-
 def _weight(weight):
     """('ss', arrays) for a SISO LTI weight or a number, ('fun', callable) for a callable."""
     if isinstance(weight, int | float | np.floating) and not isinstance(weight, bool):
@@ -210,7 +190,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         Positive feedback ``u = K y``; must stabilize the nominal plant.
     weight : control.TransferFunction / StateSpace (SISO), number, or callable
         :math:`w_p(s)`; a callable is evaluated at ``s = 1j * omega`` (vectorized).
-        :func:`paper_weight` is Eq. 3.26.
+        :func:`smartbeam.beam.paper.paper_weight` is Eq. 3.26.
     omega : array_like, optional
         Frequencies (rad/s). Default: the pole-aware grid of :func:`~smartbeam.mu_response`
         (refined at the peak for a state-space weight).
@@ -233,7 +213,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
     Examples
     --------
     >>> import numpy as np, smartbeam as sb
-    >>> from smartbeam.robust.performance import paper_weight
+    >>> from smartbeam.beam.paper import paper_weight
     >>> model = sb.assemble(sb.paper_beam()).reduced(1)
     >>> up = sb.uncertain_plant(model, sb.ParametricUncertainty(stiffness=0.2))
     >>> r = sb.robust_performance(up, 5.0 * np.eye(4), paper_weight(), omega=[20.8])
@@ -316,3 +296,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         peak_upper=sw.peak_upper, peak_lower=sw.peak_lower, peak_frequency=sw.peak_frequency,
         sigma_peak=sw.sigma_peak, band=band, band_peaks=band_peaks, robust_performance=rp,
         nominal_performance=bool(npk < 1), notes=notes, elapsed=time.monotonic() - t0)
+
+
+# deprecated old home of paper_weight (paper data: smartbeam.beam.paper)
+__getattr__ = moved(__name__, {"paper_weight": "smartbeam.beam.paper"})

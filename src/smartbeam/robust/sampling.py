@@ -24,12 +24,12 @@ from .._summary_repr import Summary, SummaryRepr, array_text, num
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError
 from ..systems._ss import partition
+from ..systems.closed_loop import controller_arrays, stability_tol
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
-from ._loops import controller_arrays, stability_tol
+from ..systems.uncertain import CHANNELS, UncertainPlant
 from ._svd import svd
 from .performance import _weight
-from .uncertainty import CHANNELS, UncertainPlant
 
 __all__ = ["SampledRobustness", "sample_robustness"]
 

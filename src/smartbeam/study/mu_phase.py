@@ -21,8 +21,8 @@ from .._cores import one_blas_thread, usable_cores
 from ..errors import SmartBeamError
 from ..robust import margins, performance, sampling
 from ..robust.performance import _weight as _weight_parts
-from ..robust.uncertainty import uncertain_plant
 from ..systems._ss import as_arrays
+from ..systems.uncertain import uncertain_plant
 
 __all__ = ["mu_analyses", "default_workers", "MuPhase"]
 

@@ -16,11 +16,11 @@ import numpy as np
 from .._threads import with_blas_threads
 from .._version import __version__
 from ..beam.assembly import assemble
-from ..robust.uncertainty import ParametricUncertainty, uncertain_plant
 from ..simulation.simulate import simulate_many
 from ..systems._ss import held_system
 from ..systems.lft import lft_arrays
 from ..systems.plant import plant as make_plant
+from ..systems.uncertain import ParametricUncertainty, uncertain_plant
 from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
 from .mu_phase import MuPhase, default_workers

@@ -21,7 +21,7 @@ import warnings
 from pathlib import Path
 
 from ..errors import ConfigError
-from ..io.export import atomic_path, atomic_write
+from ..io.atomic import atomic_path, atomic_write
 from .table import to_csv, to_dataset
 
 __all__ = ["PointStore"]

@@ -1,4 +1,4 @@
-"""Closed loops and mu sweeps shared by robstab, robust_performance and sample_robustness."""
+"""The mu frequency sweep shared by robstab and robust_performance."""
 
 from __future__ import annotations
 
@@ -7,52 +7,17 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import AssumptionError, ConfigError
-from ..systems._ss import StateSpaceArrays, as_arrays
+from ..errors import ConvergenceError
+from ..systems._ss import as_arrays
+from ..systems.blocks import as_structure
 from ..systems.freqresp import freqresp
+from ._search import golden_max
 from ._svd import svd
-from .blocks import as_structure
 from .mu import MuBounds, mussv, recertify
 from .mu import solve as mu_solve
-from .mu_response import _golden as _golden_max
 from .mu_response import mu_response
 
-_EPS = np.finfo(float).eps
-
-DESIGN_MODEL_NOTE = ("mu-analysis runs on the design model ({n} coordinates), as in the paper; "
-                     "unmodelled higher modes are not covered by the certificate")
-
-
-def controller_arrays(K, ny: int, nu: int) -> StateSpaceArrays:
-    """The controller as arrays, checked to map the plant's ny measurements to nu controls."""
-    if np.isscalar(K) or isinstance(K, np.ndarray):
-        Dk = np.atleast_2d(np.asarray(K, dtype=float))
-        K = (np.zeros((0, 0)), np.zeros((0, Dk.shape[1])), np.zeros((Dk.shape[0], 0)), Dk)
-    k = as_arrays(K, "controller")
-    if (k.noutputs, k.ninputs) != (nu, ny):
-        raise ConfigError("controller", (k.noutputs, k.ninputs),
-                          f"must map the plant's {ny} measurements y to its {nu} controls u "
-                          f"(u = K y, so K is {nu} x {ny})")
-    return k
-
-
-def max_real(A: np.ndarray) -> float:
-    return float(np.linalg.eigvals(A).real.max()) if A.size else -np.inf
-
-
-def stability_tol(A: np.ndarray) -> float:
-    """A pole with real part above -tol counts as (marginally) unstable."""
-    return 1e3 * _EPS * max(1.0, float(np.abs(A).max()) if A.size else 1.0)
-
-
-def require_stable(A: np.ndarray, what: str) -> float:
-    r = max_real(A)
-    if r >= -stability_tol(A):
-        raise AssumptionError(
-            f"the controller does not stabilize the nominal {what} (closed-loop pole with real "
-            f"part {r:.3g} 1/s): robustness is only defined around a stable nominal loop. "
-            "Check the feedback sign (u = K y, positive feedback) or redesign the controller")
-    return r
+__all__ = ["Sweep", "sweep_system", "sweep_response"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -154,7 +119,7 @@ def _scan_then_golden(f, w: np.ndarray, i: int, iters: int, k: int = 3, n: int =
     if vals[j] <= flat:
         return float(xs[j]), float(vals[j])      # at or below a known lower bound: flat
     a, b = float(xs[max(j - 1, 0)]), float(xs[min(j + 1, n - 1)])
-    x, fx = _golden_max(f, a, b, iters)
+    x, fx = golden_max(f, a, b, iters)
     return (float(x), float(fx[0])) if fx[0] >= vals[j] else (float(xs[j]), float(vals[j]))
 
 
@@ -256,7 +221,7 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
         crit.append((b.lower, float(w[j]), b))
         if refine and w.size >= 2:
             warm[0] = b
-            x, (val, b) = _golden_max(at_lower, *_neighbours(w, j), refine_lower_iters)
+            x, (val, b) = golden_max(at_lower, *_neighbours(w, j), refine_lower_iters)
             crit.append((val, float(x), b))
             warm[0] = b
             val, b = at_lower(x, polish=True)      # polish the search's final point only
@@ -277,7 +242,7 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
         a, b = float(w[max(j - 1, 0)]), float(w[min(j, w.size - 1)])
         a, b = (a, b) if a < b else _neighbours(w, min(j, w.size - 1))
         cand = [(at_upper(f_l)[0], f_l)]
-        x, (val, _) = _golden_max(at_upper, min(a, f_l), max(b, f_l), refine_iters)
+        x, (val, _) = golden_max(at_upper, min(a, f_l), max(b, f_l), refine_iters)
         cand.append((float(val), float(x)))
         refined_u = max(refined_u, *cand)
     if ups:
@@ -317,7 +282,6 @@ def sweep_response(resp, blocks, omega, *, rtol: float = 1e-3,
     for k in range(w.size):
         left = max_time - (time.monotonic() - t0)
         if left <= 0:
-            from ..errors import ConvergenceError
             raise ConvergenceError(f"mu sweep: {max_time} s spent after {k} of {w.size} "
                                    "frequencies; raise max_time or pass fewer frequencies")
         prev = mussv(G[:, :, k], blocks, warm_start=prev, rtol=rtol, max_time=min(60.0, left))
