@@ -1,6 +1,6 @@
 """Write every output of a study into a folder: report, figures, summary and exports.
 
-Used by ``smartbeam run`` inside :func:`smartbeam.io.outdir.atomic_outdir`; it writes into
+Used by ``smartbeam run`` inside :func:`smartbeam._outdir.atomic_outdir`; it writes into
 whatever folder it is given, so a caller that wants atomicity passes the temporary one.
 """
 
@@ -12,7 +12,12 @@ from pathlib import Path
 
 from .._cores import usable_cores
 from ..errors import ConfigError
-from .html import figure_png
+from ..io.atomic import atomic_write
+from ..io.study_config import study_to_dict
+from ..io.toml import dumps
+from .export import write_json, write_mat, write_netcdf
+from .html import figure_png, render_html
+from .study_figures import study_figures
 
 __all__ = ["write_outputs", "FORMATS", "DEFAULT_FORMATS", "parse_formats"]
 
@@ -60,10 +65,6 @@ def _render(entries):
 
 
 def _report(result, folder: Path, summary: dict, svg: bool, progress, timings) -> list[Path]:
-    from ..io.export import atomic_write
-    from .html import render_html
-    from .study_figures import study_figures
-
     t0 = time.perf_counter()
     entries = study_figures(result)
     figdir = folder / "figures"
@@ -110,10 +111,6 @@ def write_outputs(result, folder, formats=DEFAULT_FORMATS, *, svg: bool = False,
     dict
         ``{"files": [paths], "timings_s": {phase: seconds}}``.
     """
-    from ..io.export import atomic_write, write_json, write_mat, write_netcdf
-    from ..io.study_config import study_to_dict
-    from ..io.toml import dumps
-
     formats = tuple(formats)
     for f in formats:
         if f not in FORMATS:

@@ -24,11 +24,12 @@ from .._summary_repr import Summary, SummaryRepr, array_text, num
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError
 from ..systems._ss import partition
+from ..systems.closed_loop import controller_arrays, stability_tol
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
-from ._loops import controller_arrays, stability_tol
+from ..systems.uncertain import CHANNELS, UncertainPlant
 from ._svd import svd
-from .uncertainty import CHANNELS, UncertainPlant
+from .performance import _weight
 
 __all__ = ["SampledRobustness", "sample_robustness"]
 
@@ -148,7 +149,6 @@ def _weight_response(weight):
     """|w_p(j w)| as a function of w (None without a weight)."""
     if weight is None:
         return None
-    from .performance import _weight
 
     kind, W = _weight(weight)
     if kind == "ss":
