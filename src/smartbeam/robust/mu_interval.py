@@ -47,8 +47,8 @@ import scipy.linalg as sla
 from .._threads import with_blas_threads
 from ..errors import ConfigError
 from ..systems._ss import as_arrays
+from ..systems.blocks import as_structure
 from ..systems.freqresp import freqresp
-from .blocks import as_structure
 from .mu import MuBounds, MuScalings, solve
 
 __all__ = ["IntervalCertificate", "AxisCertificate", "certified_interval", "lmi_crossings",
