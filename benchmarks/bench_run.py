@@ -60,7 +60,8 @@ def _env(one_thread: bool) -> dict:
 def _cli_once(fmt: str, one_thread: bool, timeout: float):
     with tempfile.TemporaryDirectory() as d:
         out = Path(d) / "out"
-        cmd = [sys.executable, "-c", "from smartbeam.cli import main; raise SystemExit(main())", "run", "-o", str(out), "--quiet"]
+        cmd = [sys.executable, "-c", "from smartbeam.cli import main; raise SystemExit(main())",
+               "run", "-o", str(out), "--quiet"]
         fmt_args = [] if fmt == "default" else ["--format", fmt]
         t0 = time.perf_counter()
         try:

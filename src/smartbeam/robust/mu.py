@@ -20,6 +20,7 @@ from .._summary_repr import Summary, SummaryRepr, num, structure_text
 from .._threads import with_blas_threads
 from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
+from ._mu_real import real_search
 from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
 from ._square import square_form
 from ._svd import norm2
@@ -271,12 +272,18 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     wst, wdelta = warm_start._state if isinstance(warm_start, MuBounds) else (None, None)
     beta, sc, method, state = smax * _INFLATE, triv, "trivial: sigma_max", None
     t0 = time.monotonic()
-    lo, delta = 0.0, None
+    lo, delta, small = 0.0, None, None
     if lower:
         closed = _closed_form_lower(Mn, s)
-        found = closed if closed is not None else lower_bound(
-            Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
-            polish=lower_polish)
+        if closed is None:
+            # two or three real scalars: exact edges / face scan (docs/mu.md)
+            small = real_search(Mn, s)
+        if small is not None and small.status != "unresolved":
+            found = (small.lower, small.delta)
+        else:
+            found = closed if closed is not None else lower_bound(
+                Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
+                polish=lower_polish)
         if found[1] is not None and found[0] > 1e-9:
             d = np.asarray(found[1], dtype=complex) / smax
             if verify_perturbation(M, d):
@@ -303,6 +310,18 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     if sc is triv:
         beta = smax * _INFLATE
     beta = max(beta, lo)
+    if small is not None:
+        if small.status == "zero" and upper and beta > 0:
+            beta = 0.0
+            method += ("; upper 0 by the exact test (the scalings do not certify it): "
+                       + small.detail)
+        elif small.status == "zero":
+            method += ("; mu = 0 also by the exact test: " if upper else
+                       "; mu = 0 by the exact test (upper bound not computed): ") + small.detail
+        elif small.status == "unresolved" and lo == 0:
+            method += "; lower bound unresolved (mu may be 0): " + small.detail
+        else:
+            method += "; lower bound: " + small.detail
     resid = sc.residual(M, beta)
     dn = None if delta is None else delta * smax
     return MuBounds(float(beta), float(lo), _ro(delta), sc, s, smax, resid, method,
