@@ -53,8 +53,9 @@ _LAM_TINY = 1e-9    # |lambda| (M normalized to sigma_max = 1) below this is "ze
 class RealSearch:
     """Result: ``lower`` (normalized units), ``delta`` (verified, or None), ``status``:
     ``"exact"`` (two scalars, all real solutions found), ``"zero"`` (two scalars, none
-    exists: mu = 0), ``"unresolved"`` (two scalars, an ambiguous near-real pencil eigenvalue;
-    or three scalars and nothing found), ``"search"`` (three scalars: best point found)."""
+    exists: mu = 0), ``"unresolved"`` (two scalars, an ambiguous near-real pencil
+    eigenvalue: the general search runs), ``"search"`` (three scalars: best point found),
+    ``"none found"`` (three scalars, nothing on the scan: mu = 0 is likely, not decided)."""
 
     def __init__(self, lower, delta, status, detail):
         self.lower, self.delta, self.status, self.detail = lower, delta, status, detail
@@ -214,8 +215,8 @@ def real_search(M: np.ndarray, s: Structure, grid: int | None = None):
     if best_delta is not None:
         return RealSearch(best, best_delta, "search",
                           f"three real scalars: face scan ({grid} lines) and local search")
-    return RealSearch(0.0, None, "unresolved", "three real scalars: no real solution found "
-                      f"on the face scan ({grid} lines)")
+    return RealSearch(0.0, None, "none found", "three real scalars: no real solution on "
+                      f"the face scan ({grid} lines; mu = 0 not decided)")
 
 
 def _refine(M, s: Structure, d):

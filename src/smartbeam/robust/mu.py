@@ -318,10 +318,10 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
         elif small.status == "zero":
             method += ("; mu = 0 also by the exact test: " if upper else
                        "; mu = 0 by the exact test (upper bound not computed): ") + small.detail
-        elif small.status == "unresolved" and lo == 0:
-            method += "; lower bound unresolved (mu may be 0): " + small.detail
-        else:
+        elif small.status in ("exact", "search"):
             method += "; lower bound: " + small.detail
+        elif lo == 0 and beta > 0:
+            method += "; lower bound 0 unresolved (mu may be 0 or not): " + small.detail
     resid = sc.residual(M, beta)
     dn = None if delta is None else delta * smax
     return MuBounds(float(beta), float(lo), _ro(delta), sc, s, smax, resid, method,
