@@ -9,13 +9,22 @@ matrices with the repeated blocks split into independent real scalars, in a subp
 timeout. Also the whole robust-performance sweep (``sb.robust_performance``) of the 4-element
 model. Usage: OPENBLAS_NUM_THREADS=1 python benchmarks/bench_mu.py [--elements 4 10 25]
 [--grid 500] [--nfreq 500 50 10] [--ab13md-freqs 3] [--timeout 120] [--lower-only]
+
+``--corpus N``: instead, the lower-bound corpus of ``tests/mu_corpus.py`` (the first N
+problems; 2x2 with two real scalars or a real and a complex one, rank-one mixed, each with
+exact mu computed independently): per kind the fraction of lower bounds >= 0.99 mu, the
+smallest lower/mu, upper/mu, the time per matrix and the mu = 0 cases settled (upper 0) with
+their time; ab13md (upper bound only, repeated real blocks split) side by side if slycot is
+importable.
 """
 
 from __future__ import annotations
 
 import argparse
 import multiprocessing as mp
+import sys
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -103,8 +112,87 @@ def bench_lower(n_el, nfreq):
     return out["old"][0], out["new"][0], out["new"][1] / out["old"][1]
 
 
+def _ab13md_corpus_worker(problems, q):
+    try:
+        from slycot import ab13md
+    except ImportError:
+        q.put(None)
+        return
+    out = []
+    for M, nblock, itype in problems:
+        t = time.perf_counter()
+        mu = ab13md(np.asarray(M, dtype=complex), np.array(nblock), np.array(itype))[0]
+        out.append((time.perf_counter() - t, float(mu)))
+    q.put(out)
+
+
+def _ab13md_structure(blocks):
+    nb, it = [], []
+    for b in blocks:
+        if isinstance(b, sb.RealRepeated):
+            nb += [1] * b.n
+            it += [1] * b.n
+        elif isinstance(b, sb.ComplexRepeated):
+            nb.append(1)          # only n = 1 in the corpus (ab13md has no repeated block)
+            it.append(2)
+        else:
+            nb.append(b.rows)
+            it.append(2)
+    return nb, it
+
+
+def bench_corpus(n, timeout):
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+    from mu_corpus import corpus
+
+    probs = corpus(n)
+    rows = []
+    for kind, M, blocks, exact in probs:
+        t = time.perf_counter()
+        b = sb.mussv(M, blocks)
+        rows.append((kind, exact, b.lower, b.upper, time.perf_counter() - t))
+    q = mp.Queue()
+    p = mp.Process(target=_ab13md_corpus_worker,
+                   args=([(M, *_ab13md_structure(bl)) for _, M, bl, _ in probs], q))
+    p.start()
+    p.join(timeout)
+    ab = None
+    if p.is_alive():
+        p.terminate()
+        p.join()
+    else:
+        ab = q.get()
+    print(f"{'kind':>4} {'n':>4} {'mu>0':>5} {'>=0.99mu':>8} {'min lo/mu':>9}"
+          f" {'med lo/mu':>9} {'min up/mu':>9} {'max up/mu':>9} {'ms med':>7} {'ms max':>7}"
+          f" {'mu=0':>5} {'settled':>7} {'ms med':>7} {'ms max':>7}"
+          f" {'ab13md up/mu med':>16} {'max':>7} {'ab ms':>6}")
+    for kind in ("rr", "rc", "r1", "all"):
+        idx = [i for i, r in enumerate(rows) if kind in ("all", r[0])]
+        R = [rows[i] for i in idx]
+        pos = [r for r in R if r[1] > 0]
+        zero = [r for r in R if r[1] == 0]
+        lo = np.array([r[2] / r[1] for r in pos])
+        up = np.array([r[3] / r[1] for r in pos])
+        t = np.array([r[4] for r in R]) * 1e3
+        tz = np.array([r[4] for r in zero]) * 1e3
+        settled = sum(r[3] == 0 for r in zero)
+        zs = (f"{np.median(tz):7.1f} {tz.max():7.1f}" if len(zero) else f"{'-':>7} {'-':>7}")
+        if ab is None:
+            why = "slycot missing" if p.exitcode == 0 else "did not finish"
+            abs_ = f"{why:>16} {'':>7} {'':>6}"
+        else:
+            ar = np.array([ab[i][1] / rows[i][1] for i in idx if rows[i][1] > 0])
+            am = 1e3 * np.median([ab[i][0] for i in idx])
+            abs_ = f"{np.median(ar):16.4f} {ar.max():7.3f} {am:6.2f}"
+        print(f"{kind:>4} {len(R):4d} {len(pos):5d} {np.mean(lo >= 0.99):8.3f} {lo.min():9.4f}"
+              f" {np.median(lo):9.4f} {up.min():9.6f} {up.max():9.4f} {np.median(t):7.1f}"
+              f" {t.max():7.1f} {len(zero):5d} {settled:7d} {zs} {abs_}", flush=True)
+
+
 def main():
     ap = argparse.ArgumentParser()
+    ap.add_argument("--corpus", type=int, default=0,
+                    help="run the lower-bound corpus of N problems instead (e.g. 1000)")
     ap.add_argument("--elements", type=int, nargs="+", default=[4, 10, 25])
     ap.add_argument("--grid", type=int, default=500,
                     help="points of the log grid 10..1e4 rad/s (the issue's 500-point sweep)")
@@ -120,6 +208,9 @@ def main():
     ap.add_argument("--lower-only", action="store_true",
                     help="only the lower-bound table (power iteration vs SLSQP only)")
     a = ap.parse_args()
+    if a.corpus:
+        bench_corpus(a.corpus, a.timeout)
+        return
     print(f"{'elem':>4} {'lower old ms':>12} {'lower (power) ms':>16} {'speed-up':>8}"
           f" {'new/old min':>11} {'median':>7} {'max':>7}")
     for n_el in a.lower_elements:
