@@ -224,7 +224,11 @@ def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     skipped; e.g. three RealRepeated(18) blocks need 1,945). Single blocks use the closed
     forms (sigma_max, spectral radius, largest real eigenvalue). Lower bound: a power
     iteration for mixed structures, then a constrained search for the smallest structured
-    Delta with an eigenvalue of :math:`M\Delta` at 1. See ``docs/mu.md``.
+    Delta with an eigenvalue of :math:`M\Delta` at 1. Purely real structures of two or
+    three blocks (small rank): an exact search of the cube's edges by Kronecker pencils (two
+    scalars: the lower bound is mu, and mu = 0 is decided; if the scalings do not certify it,
+    ``upper`` is 0 and ``method`` says the exact test is the certificate) and a face scan
+    (three scalars; ``method`` says when a lower bound 0 is unresolved). See ``docs/mu.md``.
 
     Examples
     --------
