@@ -22,6 +22,7 @@ from ..errors import ConfigError
 from ..systems.blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure, as_structure
 from . import _mu_closed_form as cf
 from ._mu_lower import lower_bound, verify_perturbation
+from ._mu_real import real_search
 from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
 from ._square import square_form
 from ._svd import norm2
@@ -224,7 +225,11 @@ def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     skipped; e.g. three RealRepeated(18) blocks need 1,945). Single blocks use the closed
     forms (sigma_max, spectral radius, largest real eigenvalue). Lower bound: a power
     iteration for mixed structures, then a constrained search for the smallest structured
-    Delta with an eigenvalue of :math:`M\Delta` at 1. See ``docs/mu.md``.
+    Delta with an eigenvalue of :math:`M\Delta` at 1. Purely real structures of two or
+    three blocks (small rank): an exact search of the cube's edges by Kronecker pencils (two
+    scalars: the lower bound is mu, and mu = 0 is decided; if the scalings do not certify it,
+    ``upper`` is 0 and ``method`` says the exact test is the certificate) and a face scan
+    (three scalars; ``method`` says when a lower bound 0 is unresolved). See ``docs/mu.md``.
 
     Examples
     --------
@@ -272,12 +277,18 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     wst, wdelta = warm_start._state if isinstance(warm_start, MuBounds) else (None, None)
     beta, sc, method, state = smax * _INFLATE, triv, "trivial: sigma_max", None
     t0 = time.monotonic()
-    lo, delta = 0.0, None
+    lo, delta, small = 0.0, None, None
     if lower:
         closed = _closed_form_lower(Mn, s)
-        found = closed if closed is not None else lower_bound(
-            Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
-            polish=lower_polish)
+        if closed is None:
+            # two or three real scalars: exact edges / face scan (docs/mu.md)
+            small = real_search(Mn, s)
+        if small is not None and small.status != "unresolved":
+            found = (small.lower, small.delta)
+        else:
+            found = closed if closed is not None else lower_bound(
+                Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
+                polish=lower_polish)
         if found[1] is not None and found[0] > 1e-9:
             d = np.asarray(found[1], dtype=complex) / smax
             if verify_perturbation(M, d):
@@ -304,6 +315,18 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     if sc is triv:
         beta = smax * _INFLATE
     beta = max(beta, lo)
+    if small is not None:
+        if small.status == "zero" and upper and beta > 0:
+            beta = 0.0
+            method += ("; upper 0 by the exact test (the scalings do not certify it): "
+                       + small.detail)
+        elif small.status == "zero":
+            method += ("; mu = 0 also by the exact test: " if upper else
+                       "; mu = 0 by the exact test (upper bound not computed): ") + small.detail
+        elif small.status in ("exact", "search"):
+            method += "; lower bound: " + small.detail
+        elif lo == 0 and beta > 0:
+            method += "; lower bound 0 unresolved (mu may be 0 or not): " + small.detail
     resid = sc.residual(M, beta)
     dn = None if delta is None else delta * smax
     return MuBounds(float(beta), float(lo), _ro(delta), sc, s, smax, resid, method,
