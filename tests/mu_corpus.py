@@ -21,7 +21,7 @@ from scipy.optimize import minimize_scalar
 
 import smartbeam as sb
 from smartbeam.robust._mu_closed_form import rank_one_mu
-from smartbeam.robust.blocks import as_structure
+from smartbeam.systems.blocks import as_structure
 
 SEED = 20240914
 

@@ -11,7 +11,7 @@ import pytest
 import smartbeam as sb
 from mu_corpus import corpus, crandn, exact_rc, exact_rr
 from smartbeam.robust._mu_real import edge_points, real_search
-from smartbeam.robust.blocks import as_structure
+from smartbeam.systems.blocks import as_structure
 from test_mu import assert_certified
 from test_mu_lower import brute_two_real
 

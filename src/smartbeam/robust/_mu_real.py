@@ -39,8 +39,8 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
+from ..systems.blocks import Structure
 from ._svd import svd
-from .blocks import Structure
 
 __all__ = ["RealSearch", "applicable", "real_search"]
 
