@@ -224,8 +224,7 @@ def _design_random(P, ny, nu):
         from smartbeam.synthesis.hinf import _scale
 
         assert "could not certify" in str(e)
-        g = float(str(e).split("gamma = ")[1].split()[0])
-        assert g < 1e-3 * _scale(P), str(e)
+        assert e.last < 1e-3 * _scale(P), str(e)
         return None
     assert_certified(r, P, ny, nu)
     lo, hi = r.gamma_bracket

@@ -27,6 +27,7 @@ _EXPORTS: dict[str, str] = {
     "AssumptionError": "smartbeam.errors",
     "InfeasibleError": "smartbeam.errors",
     "ConvergenceError": "smartbeam.errors",
+    "Failure": "smartbeam.errors",
     # physics
     "Material": "smartbeam.beam.spec",
     "PiezoMaterial": "smartbeam.beam.spec",

@@ -16,6 +16,7 @@ import numpy as np
 import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
+from .._frozen import Frozen, frozen_value
 from ..errors import ConfigError
 from .eigen import generalized_eigh
 from .spec import SmartBeam
@@ -23,14 +24,8 @@ from .spec import SmartBeam
 __all__ = ["StructuralModel"]
 
 
-def _readonly(a):
-    if isinstance(a, np.ndarray):
-        a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True, eq=False)
-class StructuralModel:
+class StructuralModel(Frozen):
     """Free-DOF finite-element model of a smart beam (SI units).
 
     Attributes
@@ -64,10 +59,7 @@ class StructuralModel:
     transform: np.ndarray | None = None
     _eig_cache: dict = field(default_factory=dict, repr=False)
 
-    def __post_init__(self):
-        for a in (self.M, self.K, self.D, self.nodes, self.free_dofs, self.actuator_matrix,
-                  self.sensor_charge_matrix, self.transform):
-            _readonly(a)
+    _freeze_skip = ("_eig_cache",)     # filled on first use (eigen-decomposition)
 
     # -- sizes --------------------------------------------------------------------------
     @property
@@ -182,7 +174,7 @@ class StructuralModel:
         """Mass-normalized mode shapes as free physical DOF vectors (n_dof x n)."""
         _, phi = self._eig(n)
         out = phi if self.transform is None else self.transform @ phi
-        return _readonly(np.array(out))
+        return frozen_value(np.array(out))
 
     # -- statics ------------------------------------------------------------------------
     def _force_vector(self, force) -> np.ndarray:

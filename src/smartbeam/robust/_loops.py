@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import Frozen
 from ..errors import AssumptionError, ConfigError
 from ..systems._ss import StateSpaceArrays, as_arrays
 from ..systems.freqresp import freqresp
@@ -56,7 +57,7 @@ def require_stable(A: np.ndarray, what: str) -> float:
 
 
 @dataclass(frozen=True, eq=False)
-class Sweep:
+class Sweep(Frozen):
     """mu bounds and sigma_max over frequency, with the points at 0 and infinity."""
 
     omega: np.ndarray          # rad/s, ascending, starts at 0
@@ -70,11 +71,6 @@ class Sweep:
     critical: MuBounds | None  # bounds (with perturbation) at critical_frequency
     sigma_peak: float
     elapsed: float
-
-
-def _ro(*arrays):
-    for a in arrays:
-        a.setflags(write=False)
 
 
 def _local_peaks(y: np.ndarray, k: int, within: float = 0.9) -> list[int]:
@@ -290,7 +286,6 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
     lo = np.array([pts[x][1] for x in ws])
     G = freqresp(s, ws)
     sig = svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0]
-    _ro(ws, up, lo, sig)
     i = int(np.argmax(up))
     peak_u, f_u = max((float(up[i]), float(ws[i])), refined_u, (binf.upper, np.inf))
     if ups:   # the polished per-frequency minima (grid points included) set the peak
@@ -319,13 +314,13 @@ def sweep_response(resp, blocks, omega, *, rtol: float = 1e-3,
         if left <= 0:
             from ..errors import ConvergenceError
             raise ConvergenceError(f"mu sweep: {max_time} s spent after {k} of {w.size} "
-                                   "frequencies; raise max_time or pass fewer frequencies")
+                                   "frequencies; raise max_time or pass fewer frequencies",
+                                   iterations=k, elapsed=time.monotonic() - t0)
         prev = mussv(G[:, :, k], blocks, warm_start=prev, rtol=rtol, max_time=min(60.0, left))
         res.append(prev)
     up = np.array([b.upper for b in res])
     lo = np.array([b.lower for b in res])
     sig = np.array([b.sigma_max for b in res])
-    _ro(w, up, lo, sig)
     i, j = int(np.argmax(up)), int(np.argmax(lo))
     crit = res[j] if res[j].perturbation is not None else None
     return Sweep(w, up, lo, sig, float(up[i]), float(w[i]), float(lo[j]), float(w[j]), crit,

@@ -25,7 +25,7 @@ is solved by a barrier method (Newton steps with analytic Hessians of
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import scipy.linalg as sla
@@ -44,7 +44,7 @@ FULL_MAX_PARAMS = 1500
 __all__ = ["UpperState", "upper_bound", "initial_state", "scalings_matrices"]
 
 
-@dataclass
+@dataclass(frozen=True, eq=False)
 class UpperState:
     """Scaling parameters in normalized padded coordinates (reusable as a warm start)."""
 
@@ -244,12 +244,12 @@ def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
     used = 0
     if warm is not None:
         warm = UpperState(warm.full, warm.x, t=warm.t)
-        warm.lam = lam_of(warm)
+        warm = replace(warm, lam=lam_of(warm))
     if warm is not None and warm.full and full:
         best = warm
     else:
         cold = initial_state(sq, Msq)
-        cold.lam = lam_of(cold)
+        cold = replace(cold, lam=lam_of(cold))
         start = cold
         if warm is not None and not warm.full and warm.lam < cold.lam \
                 and not _cornered(pd, warm):
@@ -270,8 +270,7 @@ def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
         used += k
         if lam < best.lam:
             best = UpperState(True, x, lam, used, t=fs.t)
-    best.newton = used
-    return best
+    return replace(best, newton=used)
 
 
 def scalings_matrices(sq: Square, st: UpperState):

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import Frozen
 from ._mu_lower import verify_perturbation
 from ._svd import svd
 
@@ -34,7 +35,7 @@ _WELL_POSED = 1e-10       # sigma_min(I - D Delta) below this: not well posed (o
 
 
 @dataclass(frozen=True)
-class RayResult:
+class RayResult(Frozen):
     """Smallest destabilizing ``t * d`` found: ``delta = t d`` (one value per block)."""
 
     t: float

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num, percent
 from .._threads import with_blas_threads
 from ..systems.lft import lft_arrays
@@ -47,7 +48,7 @@ PHYSICAL_TOL = 1e-9
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class StabilityMargin(SummaryRepr):
+class StabilityMargin(SummaryRepr, Frozen):
     """Robust stability margin of a controller against parametric uncertainty.
 
     Attributes
@@ -201,7 +202,6 @@ def _parameter_search(Md, up: UncertainPlant, rtol: float, max_time: float):
          else freqresp(Md, [rr.omega])[..., 0])
     b = solve(G, up.blocks, lower=False, rtol=rtol, target=1.0 / rr.t)
     delta = rr.perturbation.copy()
-    delta.setflags(write=False)
     lo = 1.0 / rr.t
     return rr.omega, replace(b, upper=max(b.upper, lo), lower=lo, perturbation=delta,
                              method=b.method + "; lower bound: parameter-space search",

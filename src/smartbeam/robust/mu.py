@@ -16,6 +16,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.linalg as sla
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, num, structure_text
 from .._threads import with_blas_threads
 from . import _mu_closed_form as cf
@@ -31,14 +32,8 @@ CERT_TOL = 1e-9   # certificate: lambda_max(LMI, D_right) <= CERT_TOL * sigma_ma
 _INFLATE = 1.0 + 1e-10
 
 
-def _ro(a):
-    if a is not None:
-        a.setflags(write=False)
-    return a
-
-
 @dataclass(frozen=True, eq=False)
-class MuScalings:
+class MuScalings(Frozen):
     r"""D-G scalings certifying :math:`\mu(M) \le \beta` (Fan, Tits & Doyle 1991).
 
     ``D_left`` (``m x m``) acts on the rows of ``M``, ``D_right`` (``n x n``) on its columns;
@@ -73,7 +68,7 @@ class MuScalings:
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class MuBounds(SummaryRepr):
+class MuBounds(SummaryRepr, Frozen):
     """Bounds on mu; every field was verified before it was returned.
 
     ``perturbation`` is the block-diagonal :math:`\\Delta` (``n x m``) with
@@ -116,8 +111,8 @@ class MuBounds(SummaryRepr):
 
 
 def _trivial(m: int, n: int, gshape) -> MuScalings:
-    return MuScalings(_ro(np.eye(m, dtype=complex)), _ro(np.eye(n, dtype=complex)),
-                      _ro(np.zeros(gshape, dtype=complex)))
+    return MuScalings(np.eye(m, dtype=complex), np.eye(n, dtype=complex),
+                      np.zeros(gshape, dtype=complex))
 
 
 def _scalings_from_state(sq, st: UpperState, smax: float) -> MuScalings:
@@ -125,8 +120,7 @@ def _scalings_from_state(sq, st: UpperState, smax: float) -> MuScalings:
     c = 1.0 / np.max(np.abs(np.diag(D)))
     D, G = c * 0.5 * (D + D.conj().T), c * smax * 0.5 * (G + G.conj().T)
     r, k = sq.rpos, sq.cpos
-    return MuScalings(_ro(D[np.ix_(k, k)].copy()), _ro(D[np.ix_(r, r)].copy()),
-                      _ro(G[np.ix_(r, k)].copy()))
+    return MuScalings(D[np.ix_(k, k)].copy(), D[np.ix_(r, r)].copy(), G[np.ix_(r, k)].copy())
 
 
 def _certify(M, sc: MuScalings, smax: float):
@@ -161,7 +155,7 @@ def _closed_form_upper(M, s: Structure, smax: float):
     D = c * 0.5 * (D + D.conj().T)
     G = np.zeros((n, n), dtype=complex) if Gh is None else T.conj().T @ Gh @ T
     G = c * smax * 0.5 * (G + G.conj().T)
-    sc = MuScalings(_ro(D.copy()), _ro(D.copy()), _ro(G))
+    sc = MuScalings(D.copy(), D.copy(), G)
     beta = _certify(M, sc, smax)
     if beta is None:
         return None
@@ -305,7 +299,7 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     beta = max(beta, lo)
     resid = sc.residual(M, beta)
     dn = None if delta is None else delta * smax
-    return MuBounds(float(beta), float(lo), _ro(delta), sc, s, smax, resid, method,
+    return MuBounds(float(beta), float(lo), delta, sc, s, smax, resid, method,
                     (state, dn))
 
 

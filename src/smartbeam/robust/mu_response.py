@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, num, structure_text
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError
@@ -25,7 +26,7 @@ __all__ = ["MuResponse", "mu_response", "auto_grid"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class MuResponse(SummaryRepr):
+class MuResponse(SummaryRepr, Frozen):
     """mu bounds over frequency (rad/s); each point is a verified :class:`MuBounds`."""
 
     omega: np.ndarray
@@ -139,7 +140,8 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
     for k in range(K):
         if time.monotonic() > deadline:
             raise ConvergenceError(f"mu sweep: time budget spent after {k} of {K} "
-                                   "frequencies; raise max_time or pass fewer frequencies")
+                                   "frequencies; raise max_time or pass fewer frequencies",
+                                   iterations=k)
         prev = solve(G[:, :, k], s, lower=False, warm_start=prev, rtol=rtol, full=False,
                      max_newton=cheap_newton, max_time=1.0)
         res.append(prev)
@@ -251,7 +253,5 @@ def mu_response(sys, blocks, omega=None, *, lower: bool = True, refine: bool = T
         up, lo = np.insert(up, j, bnd.upper), np.insert(lo, j, bnd.lower)
         res.insert(j, bnd)
     i, il = int(np.argmax(up)), int(np.argmax(lo))
-    for a in (w, up, lo):
-        a.setflags(write=False)
     return MuResponse(w, up, lo, float(up[i]), float(lo[il]), float(w[i]), float(w[il]),
                       res[i], time.monotonic() - t0)

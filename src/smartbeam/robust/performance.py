@@ -30,6 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num
 from .._threads import with_blas_threads
 from ..errors import ConfigError
@@ -52,7 +53,7 @@ __all__ = ["RobustPerformance", "robust_performance", "paper_weight"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class RobustPerformance(SummaryRepr):
+class RobustPerformance(SummaryRepr, Frozen):
     """Nominal and robust performance of a controller (every curve on ``omega``, rad/s).
 
     Attributes
@@ -295,7 +296,6 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         nominal = svd(np.moveaxis(Gs, -1, 0), compute_uv=False)[:, 0]
         i = int(np.argmax(nominal))
         npk, nf = float(nominal[i]), float(sw.omega[i])
-    nominal.setflags(write=False)
     band_peaks = None
     if band is not None:
         sel = (sw.omega >= band[0]) & (sw.omega <= band[1])

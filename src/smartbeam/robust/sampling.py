@@ -20,6 +20,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, num
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError
@@ -34,7 +35,7 @@ __all__ = ["SampledRobustness", "sample_robustness"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class SampledRobustness(SummaryRepr):
+class SampledRobustness(SummaryRepr, Frozen):
     """Outcome of :func:`sample_robustness` (arrays are per sample, vertices first).
 
     Attributes
@@ -238,7 +239,8 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
     for i, d in enumerate(deltas):
         if time.monotonic() - t0 > max_time:
             raise ConvergenceError(f"sample_robustness: {max_time} s spent after {i} of {n} "
-                                   "samples; raise max_time or lower n")
+                                   "samples; raise max_time or lower n", iterations=i,
+                                   elapsed=time.monotonic() - t0)
         sys, poles = _performance(up.at(*d), K, weight is not None)
         maxre[i] = poles.real.max() if poles.size else -np.inf
         if maxre[i] >= -stability_tol(sys[0]):
@@ -266,7 +268,5 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
     if margin_lo is not None:
         viol = int(np.sum(~stable & (size < margin_lo)))
         cons = viol == 0
-    for a in (deltas, maxre, stable, perf):
-        a.setflags(write=False)
     return SampledRobustness(deltas, maxre, stable, perf, int((~stable).sum()), worst_s, worst_p,
                              unstable_size, viol, cons, float(box), time.monotonic() - t0)

@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 import scipy.sparse as sps
 
+from .._frozen import Frozen
 from .._threads import with_blas_threads
 from ..beam.eigen import generalized_eigh
 from ..beam.model import StructuralModel
@@ -94,7 +95,7 @@ class ParametricUncertainty:
 
 @lazy_statespace("sys", system="sys")
 @dataclass(frozen=True, eq=False)
-class UncertainPlant:
+class UncertainPlant(Frozen):
     """The nominal generalized plant with the perturbation channels pulled out.
 
     ``sys`` has inputs ``[u_Delta; w; u]`` and outputs ``[y_Delta; z; y]``, with
@@ -321,11 +322,7 @@ def uncertain_plant(model: StructuralModel, uncertainty: ParametricUncertainty,
     outs = [f"y_{c}[{i}]" for c, k in zip(names, sizes, strict=True) for i in range(k)]
     sys = recipe(A, B, C, D, inputs=ins + list(s.input_labels),
                  outputs=outs + list(s.output_labels), name="smartbeam_uncertain")
-    factors = {}
-    for c in names:
-        f = np.array(L[c])
-        f.setflags(write=False)
-        factors[c] = f
+    factors = {c: np.array(L[c]) for c in names}
     return UncertainPlant(sys=sys, nominal=P, uncertainty=uncertainty, channels=tuple(names),
                           blocks=tuple(RealRepeated(k) for k in sizes),
                           factors=MappingProxyType(factors),

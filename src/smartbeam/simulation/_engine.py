@@ -208,7 +208,8 @@ def run(d: Discrete, s0, signals, Fm, noise, n_steps, limit, Wdiss, omega, gam, 
         if time_limit is not None and _time.perf_counter() - t0 > time_limit:
             raise ConvergenceError(f"simulation exceeded time_limit = {time_limit} s after "
                                    f"{k0 + rows} of {n_t} samples; use a larger dt or a "
-                                   "shorter t_end, or raise time_limit")
+                                   "shorter t_end, or raise time_limit", iterations=k0 + rows,
+                                   elapsed=_time.perf_counter() - t0)
     if bad_at is not None:
         for key in out:
             out[key][bad_at:] = np.nan

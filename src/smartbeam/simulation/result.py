@@ -6,6 +6,7 @@ from dataclasses import dataclass, fields
 
 import numpy as np
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, num
 from ..errors import ConfigError
 
@@ -13,7 +14,7 @@ __all__ = ["SimResult"]
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class SimResult(SummaryRepr):
+class SimResult(SummaryRepr, Frozen):
     """Time histories of a sampled-data simulation (SI units); arrays are read-only.
 
     Row k of every history is the sample at ``time[k] = k * dt``. Forces and applied voltages
@@ -79,12 +80,6 @@ class SimResult(SummaryRepr):
     tip_node: int
     voltage_limit: float
     diverged_at: float | None = None
-
-    def __post_init__(self):
-        for f in fields(self):
-            v = getattr(self, f.name)
-            if isinstance(v, np.ndarray):
-                v.setflags(write=False)
 
     def _history(self, name: str) -> np.ndarray:
         v = getattr(self, name, None) if isinstance(name, str) and not name.startswith(

@@ -43,7 +43,9 @@ class _Clock:
             raise ConvergenceError(
                 f"hinfsyn: gamma iteration stopped at its bound ({self.max_iter} evaluations "
                 f"or {self.max_time} s) with gamma_opt in [{lo:.6g}, {hi:.6g}]; loosen rtol, "
-                "raise max_iter/max_time, or pass gamma=<a value above the bracket>")
+                "raise max_iter/max_time, or pass gamma=<a value above the bracket>",
+                iterations=self.n - 1, elapsed=time.perf_counter() - self.t0,
+                last=(float(lo), float(hi)))
 
 
 def bracket(prob, lo, hi, start, clock):
@@ -57,7 +59,8 @@ def bracket(prob, lo, hi, start, clock):
         ev = prob.evaluate(hi)
         if not ev.feasible:
             raise InfeasibleError(f"hinfsyn: gamma = {hi:.6g} (the upper end of the given "
-                                  f"range) is not achievable: {ev.reason}")
+                                  f"range) is not achievable: {ev.reason}", gamma=float(hi),
+                                  lower_bound=float(lo), stage=ev.stage)
         return lo, lo_ev, hi, ev
     g = max(start, lo * 1.5, 1e-300)
     for _ in range(MAX_EXPAND):
@@ -69,7 +72,8 @@ def bracket(prob, lo, hi, start, clock):
         g *= EXPAND
     else:
         raise InfeasibleError(f"hinfsyn: no gamma up to {g:.3g} is achievable ({ev.reason}); "
-                              "check the plant (check_assumptions)")
+                              "check the plant (check_assumptions)", gamma=float(g),
+                              lower_bound=float(lo), stage=ev.stage)
     hi, hi_ev = g, ev
     floor = ZERO_RTOL * start
     while lo < hi / EXPAND:  # step down until infeasible

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import Frozen
 from ..systems._ss import partition
 
 __all__ = ["AssumptionItem", "AssumptionReport", "check_assumptions"]
@@ -40,7 +41,7 @@ RANK_RTOL = 1e-10
 
 
 @dataclass(frozen=True, eq=False)
-class AssumptionItem:
+class AssumptionItem(Frozen):
     """One checked assumption: ``name``, ``passed`` and a physical explanation."""
 
     name: str
@@ -49,7 +50,7 @@ class AssumptionItem:
 
 
 @dataclass(frozen=True, eq=False)
-class AssumptionReport:
+class AssumptionReport(Frozen):
     """Outcome of :func:`check_assumptions`; ``ok`` is True when every item passed."""
 
     items: tuple[AssumptionItem, ...]

@@ -28,6 +28,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, peek, system_text
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConvergenceError
@@ -46,7 +47,7 @@ __all__ = ["H2Result", "h2syn"]
 
 @lazy_statespace("K", "closed_loop", system="K")
 @dataclass(frozen=True, eq=False, repr=False)
-class H2Result(SummaryRepr):
+class H2Result(SummaryRepr, Frozen):
     """Outcome of :func:`h2syn`.
 
     Attributes
@@ -97,12 +98,6 @@ class H2Result(SummaryRepr):
         return s
 
 
-def _ro(a):
-    a = np.array(a)
-    a.setflags(write=False)
-    return a
-
-
 def _solve(p: nz.Parts):
     E = p.D12.T @ p.C1
     sx = solve_hamiltonian_are(p.A - p.B2 @ E, -p.B2 @ p.B2.T, p.C1.T @ p.C1 - E.T @ E)
@@ -112,7 +107,7 @@ def _solve(p: nz.Parts):
         if not s.ok:
             raise ConvergenceError(f"h2syn: the {what} Riccati equation has no stabilizing "
                                    f"solution ({s.reason}) although the assumptions passed; "
-                                   "the plant is too close to violating them")
+                                   "the plant is too close to violating them", last=what)
     return sx.X, sy.X
 
 
@@ -202,6 +197,7 @@ def h2syn(P, nmeas=None, ncon=None, *, rtol=1e-5) -> H2Result:
     achieved = h2norm(cl) if alpha < 0 else np.inf
     if not (alpha < 0 and abs(achieved - norm) <= rtol * norm + atol):
         raise ConvergenceError(f"h2syn: certificate failed: closed-loop H2 norm {achieved:.8g} "
-                               f"vs formula {norm:.8g} (max Re eig {alpha:.3g})")
-    return H2Result(K=Kss, norm=norm, achieved=float(achieved), closed_loop=cl, X=_ro(X),
-                    Y=_ro(Y), F=_ro(Su @ F), L=_ro(L @ Sy), spectral_abscissa=alpha)
+                               f"vs formula {norm:.8g} (max Re eig {alpha:.3g})",
+                               last=float(achieved))
+    return H2Result(K=Kss, norm=norm, achieved=float(achieved), closed_loop=cl, X=np.array(X),
+                    Y=np.array(Y), F=Su @ F, L=L @ Sy, spectral_abscissa=alpha)

@@ -21,6 +21,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, peek, system_text
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, InfeasibleError
@@ -50,7 +51,7 @@ _STAGE_TEXT = {
 
 @lazy_statespace("K", "closed_loop", system="K")
 @dataclass(frozen=True, eq=False, repr=False)
-class HinfResult(SummaryRepr):
+class HinfResult(SummaryRepr, Frozen):
     """Outcome of :func:`hinfsyn`; every field was verified before it was returned.
 
     Attributes
@@ -162,7 +163,7 @@ def _infeasible(gamma, ev, prob):
     return InfeasibleError(
         f"hinfsyn: gamma = {gamma:.6g} is not achievable: {ev.reason}; {text}. The D11 "
         f"(Parrott) lower bound is {prob.parrott:.6g}; call hinfsyn without gamma to find "
-        "the optimum")
+        "the optimum", gamma=float(gamma), lower_bound=float(prob.parrott), stage=ev.stage)
 
 
 def _certify(P, Kn, back, nmeas, ncon, gamma, rtol):
@@ -310,8 +311,6 @@ def _finish(P, prob, ev, back, nmeas, ncon, rtol, brk, gamma_opt, bounds, reg, c
             if cert is not None:
                 Kss, cl, alpha, achieved, wpk = cert
                 X, Y = np.array(ev.X), np.array(ev.Y)
-                for a in (X, Y):
-                    a.setflags(write=False)
                 return HinfResult(K=Kss, gamma=float(ev.gamma), gamma_bracket=tuple(
                     map(float, brk)), gamma_opt=float(gamma_opt), lower_bounds=dict(bounds),
                     achieved=float(achieved), peak_frequency=float(wpk), closed_loop=cl, X=X,
@@ -327,4 +326,5 @@ def _finish(P, prob, ev, back, nmeas, ncon, rtol, brk, gamma_opt, bounds, reg, c
         ev = prob.evaluate(ev.gamma * step, controller=True)
     raise ConvergenceError(f"hinfsyn: could not certify a controller near gamma = "
                            f"{ev.gamma:.6g} ({why or ev.reason}); try backoff=1.05 or a "
-                           "larger rtol")
+                           "larger rtol", iterations=prob.evaluations,
+                           elapsed=time.perf_counter() - t0, last=float(ev.gamma))

@@ -26,6 +26,8 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from .._frozen import Frozen
+
 __all__ = ["RiccatiSolution", "solve_hamiltonian_are", "care_residual"]
 
 #: eigenvalues with |Re| <= AXIS_RTOL |lambda| + 10 eps ||H|| count as on the imaginary axis
@@ -35,7 +37,7 @@ RCOND_MIN = 1e-13
 
 
 @dataclass(frozen=True, eq=False)
-class RiccatiSolution:
+class RiccatiSolution(Frozen):
     """Outcome of :func:`solve_hamiltonian_are`.
 
     ``X`` is None unless ``ok``; ``axis_gap`` is min |Re(lambda)| / tol(lambda) over the

@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._frozen import Frozen, thaw
 from ..errors import AssumptionError, ConfigError
 
 __all__ = ["StateSpaceArrays", "SystemRecipe", "LazyStateSpace", "lazy_statespace",
@@ -51,8 +52,8 @@ def _default_labels(given, prefix: str, n: int) -> list[str]:
 
 
 @dataclass(frozen=True, eq=False)
-class SystemRecipe(StateSpaceArrays):
-    """Arrays and signal names of a ``control.StateSpace`` that is not built yet.
+class SystemRecipe(StateSpaceArrays, Frozen):
+    """Arrays (read-only) and signal names of a ``control.StateSpace`` that is not built yet.
 
     ``input_labels``, ``output_labels`` and ``state_labels`` are those the built system has
     (python-control's defaults ``u[i]``, ``y[i]``, ``x[i]`` for names not given).
@@ -116,9 +117,9 @@ class LazyStateSpace:
         except KeyError:
             raise AttributeError(self.name) from None
         if isinstance(held, SystemRecipe):
-            built = held.statespace()
+            built = _read_only(held.statespace())
         elif isinstance(held, StateSpaceArrays):
-            built = to_statespace(held.A, held.B, held.C, held.D)
+            built = _read_only(to_statespace(held.A, held.B, held.C, held.D))
         else:
             built = held
         return d.setdefault(self.name, built)      # one object even if two threads race
@@ -129,9 +130,19 @@ class LazyStateSpace:
         d[self.slot] = value
 
 
+def _read_only(sys):
+    """``sys`` (a ``control.StateSpace`` built here) with read-only A, B, C, D arrays."""
+    for k in "ABCD":
+        m = getattr(sys, k, None)
+        if isinstance(m, np.ndarray):
+            m.setflags(write=False)
+    return sys
+
+
 def _getstate(self):
-    """Pickle the recipes, not the built (unpicklable) ``control.StateSpace`` objects."""
-    d = dict(self.__dict__)
+    """Pickle the recipes, not the built (unpicklable) ``control.StateSpace`` objects (and
+    mapping proxies as dicts: :func:`~smartbeam._frozen.thaw`)."""
+    d = thaw(self.__dict__)
     for name in type(self)._lazy_fields:
         if f"_{name}_recipe" in d and isinstance(d[f"_{name}_recipe"], SystemRecipe):
             d.pop(name, None)

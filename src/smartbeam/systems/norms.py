@@ -326,7 +326,8 @@ def hinfnorm(sys, rtol: float = 1e-6, *, max_iter: int = 50,
         a, b = (w[k], w[k + 1]) if w.size > 1 else (w[k], w[k])
         lb, w_peak = _refine(ev, a, b, float(sm[k]), float(mids[k]), refine, rtol)
     raise ConvergenceError(f"hinfnorm: no convergence within {max_iter} iterations / "
-                           f"{max_time} s (lower bound {lb:.6g} at {w_peak:.6g} rad/s)")
+                           f"{max_time} s (lower bound {lb:.6g} at {w_peak:.6g} rad/s)",
+                           elapsed=time.perf_counter() - t0, last=(float(lb), float(w_peak)))
 
 
 #: eigenvector condition numbers up to this allow the modal H2 formula

@@ -27,6 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sps
 
+from .._frozen import Frozen
 from .._summary_repr import NOT_BUILT, Summary, SummaryRepr, array_text, peek, system_text
 from .._threads import with_blas_threads
 from ..beam.eigen import generalized_eigh
@@ -43,7 +44,7 @@ DEFAULT_SENSOR_NOISE = 1.0
 
 @lazy_statespace("sys", system="sys")
 @dataclass(frozen=True, eq=False, repr=False)
-class GeneralizedPlant(SummaryRepr):
+class GeneralizedPlant(SummaryRepr, Frozen):
     """A generalized plant: ``sys`` with inputs [w; u] and outputs [z; y].
 
     Attributes
@@ -253,8 +254,6 @@ def plant(model: StructuralModel, disturbance_nodes="all", measurement: str = "v
     outputs = [f"z[{i}]" for i in range(nz)] + [f"y[{i}]" for i in range(npz)]
     sys = recipe(A, np.hstack([B1, B2]), np.vstack([C1, C2]), D, inputs=inputs,
                  outputs=outputs, name="smartbeam")
-    for a in (Tq, Tv):
-        a.setflags(write=False)
     return GeneralizedPlant(sys=sys, nw=nw, nu=npz, nz=nz, ny=npz, model=model,
                             measurement=measurement, disturbance_nodes=dnodes,
                             regulated_nodes=rnodes, voltage_weight=float(voltage_weight),
