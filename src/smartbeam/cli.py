@@ -100,6 +100,7 @@ class _Progress:
 def _cmd_run(args) -> int:
     from .io.outdir import atomic_outdir, check_outdir
     from .report.write import parse_formats, write_outputs
+    from .study.result import error_texts
     from .study.run import run_study
 
     try:
@@ -126,7 +127,7 @@ def _cmd_run(args) -> int:
     if not args.quiet:
         names = sorted({p.relative_to(out.tmp).parts[0] for p in written["files"]})
         sys.stderr.write(f"smartbeam: wrote {out.path}{os.sep} ({', '.join(names)})\n")
-    for key, msg in result.errors.items():
+    for key, msg in error_texts(result.errors).items():
         sys.stderr.write(f"smartbeam: error: {key} failed: {msg}\n")
     failed = [c for c in result.claims if not c.holds]
     if failed and not args.quiet:

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import ConfigError, Failure
 from ..study.result import jsonable
 from ..systems._ss import held_system
 
@@ -124,18 +124,18 @@ def mat_data(result) -> dict:
             ctrls[_key(name)] = {**_ss(o.K), "order": o.order, "stable": o.stable,
                                  "h2_norm": o.h2_norm, "hinf_norm": o.hinf_norm}
         elif o.error:
-            ctrls[_key(name)] = {"error": o.error}
+            ctrls[_key(name)] = {"error": str(o.error)}
     freq = {}
     for name, s in result.sensitivity.items():
-        if not isinstance(s, str):
+        if not isinstance(s, Failure):
             freq.setdefault(_key(name), {})["sensitivity"] = _curves(
                 s, ("omega", "S_max", "S_min", "T_max", "T_min", "inv_weight"))
     for name, r in result.robust_stability.items():
-        if not isinstance(r, str):
+        if not isinstance(r, Failure):
             freq.setdefault(_key(name), {})["robust_stability"] = _curves(
                 r, ("omega", "mu_upper", "mu_lower", "sigma_max"))
     for name, r in result.performance.items():
-        if not isinstance(r, str):
+        if not isinstance(r, Failure):
             freq.setdefault(_key(name), {})["performance"] = _curves(
                 r, ("omega", "nominal", "mu_upper", "mu_lower", "sigma_max"))
     time = {_key(ld): {_key(c): _sim(o.result) for c, o in per.items()}
@@ -208,7 +208,7 @@ def write_netcdf(path, result) -> Path:
                                ("sens", result.sensitivity, ("S_max", "S_min", "T_max",
                                                              "T_min", "inv_weight"))):
         for c, obj in table.items():
-            if isinstance(obj, str):
+            if isinstance(obj, Failure):
                 continue
             dim = f"omega_{kind}_{_key(c)}"
             coords[dim] = (dim, np.asarray(obj.omega), {"units": "rad/s"})

@@ -13,6 +13,7 @@ import datetime as _dt
 import html
 import io
 
+from ..study.result import error_texts
 from .comparison import fmt, get, paper_comparison
 
 __all__ = ["render_html", "figure_png", "CSS"]
@@ -171,7 +172,7 @@ def _model_body(s, result, figs) -> str:
 
 def _design_body(s, result, name, figs) -> str:
     c = get(s, f"controllers.{name}") or {}
-    err = (result.errors or {}).get(name) or c.get("error")
+    err = error_texts(result.errors or {}).get(name) or c.get("error")
     if err:
         return (f'<div class="status bad"><b>The {_e(name)} design failed</b>: {_e(err)}. '
                 "Every result that needs this controller is left out; the rest of the study "

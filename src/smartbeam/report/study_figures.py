@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from ..errors import Failure
 from . import figures as F
 
 __all__ = ["FigureEntry", "study_figures", "TIME_CONTROLLERS", "PAPER_FIGURES"]
@@ -39,7 +40,7 @@ class FigureEntry:
 
 
 def _ok(x) -> bool:
-    return x is not None and not isinstance(x, str)
+    return x is not None and not isinstance(x, Failure)
 
 
 def _panels(items: dict, height=3.0):

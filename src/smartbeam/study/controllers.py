@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import SmartBeamError
+from ..errors import Failure, SmartBeamError
 from ..systems._ss import held_system, to_statespace
 from ..systems.lft import lft_arrays
 from .result import ControllerOutcome
@@ -38,7 +38,7 @@ def design_controllers(study, P, up, errors: dict) -> dict:
             h2 = h2syn(P)
             ctrls["H2"] = (h2.K, None)
         except SmartBeamError as e:
-            msg = f"{type(e).__name__}: {e}"
+            msg = Failure.from_exception(e)
             ctrls["H2"] = (None, msg)
             errors["H2"] = msg
     hinf_plant = P.sys if study.hinf.setup == "nominal" else up.sys
@@ -48,7 +48,7 @@ def design_controllers(study, P, up, errors: dict) -> dict:
                            backoff=study.hinf.backoff)
             ctrls["Hinf"] = (hinf.K, None)
         except SmartBeamError as e:
-            msg = f"{type(e).__name__}: {e}"
+            msg = Failure.from_exception(e)
             ctrls["Hinf"] = (None, msg)
             errors["Hinf"] = msg
     return {"controllers": ctrls, "h2": h2, "hinf": hinf, "hinf_plant": hinf_plant}

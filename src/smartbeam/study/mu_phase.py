@@ -18,7 +18,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from .._cores import one_blas_thread, usable_cores
-from ..errors import SmartBeamError
+from ..errors import Failure, SmartBeamError
 from ..robust.performance import _weight as _weight_parts
 
 __all__ = ["mu_analyses", "default_workers", "MuPhase"]
@@ -45,7 +45,7 @@ def _in_dask_worker() -> bool:
 
 
 def _robust_stability(up, K, analysis):
-    """(margin or error text, samples or error text, error text or None)."""
+    """(margin or Failure, samples or Failure, Failure or None)."""
     from ..robust.margins import robstab
     from ..robust.sampling import sample_robustness
 
@@ -53,26 +53,26 @@ def _robust_stability(up, K, analysis):
     try:
         m = robstab(up, K, max_time=analysis.mu_time_limit)
     except SmartBeamError as e:
-        m = err = f"{type(e).__name__}: {e}"
+        m = err = Failure.from_exception(e)
     try:
         s = sample_robustness(up, K, n=analysis.samples, seed=analysis.seed,
-                              margin=None if isinstance(m, str) else m,
+                              margin=None if isinstance(m, Failure) else m,
                               max_time=analysis.mu_time_limit)
     except SmartBeamError as e:
-        s = f"{type(e).__name__}: {e}"
+        s = Failure.from_exception(e)
     return m, s, err
 
 
 def _robust_performance(up, K, weight, analysis):
-    """(result or error text, error text or None)."""
+    """(result or Failure, Failure or None)."""
     from ..robust.performance import robust_performance
 
     try:
         return robust_performance(up, K, weight, band_rad_s=tuple(analysis.band_rad_s),
                                   max_time=analysis.mu_time_limit), None
     except SmartBeamError as e:
-        msg = f"{type(e).__name__}: {e}"
-        return msg, msg
+        failure = Failure.from_exception(e)
+        return failure, failure
 
 
 def _task(kind, up, K, weight, analysis):
@@ -147,7 +147,8 @@ class MuPhase:
 
     def results(self, errors: dict, clock=None):
         """``(stability, samples, performance)`` dicts keyed by controller name (values are
-        results or error strings; errors are also recorded in ``errors``).
+        results or :class:`~smartbeam.errors.Failure` values; failures are also recorded in
+        ``errors``).
 
         ``clock`` (optional) gets ``start("robustness")`` and ``start("performance")``; in
         the background case it only measures the wait, and :attr:`timings` holds the wall
@@ -164,10 +165,10 @@ class MuPhase:
         for name in self._names:
             rs[name], samples[name], err = out["rs", name]
             if err is not None:
-                errors[f"robust_stability.{name}"] = err.split(": ", 1)[-1]
+                errors[f"robust_stability.{name}"] = err
             perf[name], err = out["rp", name]
             if err is not None:
-                errors[f"robust_performance.{name}"] = err.split(": ", 1)[-1]
+                errors[f"robust_performance.{name}"] = err
         return rs, samples, perf
 
     @property
@@ -211,8 +212,8 @@ def mu_analyses(up, controllers: dict, weight, analysis, errors: dict, *, worker
     """Robust stability, sampling and robust performance of each controller.
 
     ``controllers`` maps names to controllers; returns ``(stability, samples, performance)``
-    dicts keyed by name (values are results or error strings; errors are also recorded in
-    ``errors``). ``clock`` (optional) gets ``start("robustness")`` and
+    dicts keyed by name (values are results or :class:`~smartbeam.errors.Failure` values;
+    failures are also recorded in ``errors``). ``clock`` (optional) gets ``start("robustness")`` and
     ``start("performance")``. See :class:`MuPhase` for the pipelined form the study uses.
     """
     n_workers = (default_workers(2 * len(controllers)) if workers is None

@@ -8,36 +8,53 @@ headline numbers into the nested dict written as ``summary.json``.
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 
+from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, first_line, num
+from ..errors import Failure
+
+if TYPE_CHECKING:
+    from control import StateSpace, TransferFunction
+
+    from ..beam.model import StructuralModel
+    from ..robust.margins import StabilityMargin
+    from ..robust.performance import RobustPerformance
+    from ..robust.sampling import SampledRobustness
+    from ..robust.uncertainty import UncertainPlant
+    from ..simulation.result import SimResult
+    from ..synthesis.h2 import H2Result
+    from ..synthesis.hinf import HinfResult
+    from ..systems.plant import GeneralizedPlant
+    from .spec import Study
 
 __all__ = ["ControllerOutcome", "SensitivityCurves", "LoadOutcome", "SpilloverVerdict",
-           "Claim", "StudyResult", "CONTROLLERS"]
+           "Claim", "StudyResult", "CONTROLLERS", "error_texts"]
 
 CONTROLLERS = ("none", "DVF", "H2", "Hinf")
 
 
 @dataclass(frozen=True, eq=False)
-class ControllerOutcome:
+class ControllerOutcome(Frozen):
     """One controller on the nominal design plant (positive feedback u = K y)."""
 
     name: str
-    K: Any                       # control.StateSpace, or None for "none"
+    K: StateSpace | None         # None for "none" (and for a failed design)
     order: int
     stable: bool
     closed_loop_poles: np.ndarray
     modes: tuple                 # ((frequency_hz, damping_ratio), ...) lowest first
     h2_norm: float               # ||Tzw||_2 of the closed loop (nominal H2 plant)
     hinf_norm: float             # ||Tzw||_inf of the closed loop (nominal H2 plant)
-    error: str | None = None     # why the design failed, if it did
+    error: Failure | None = None  # why the design failed, if it did
 
 
 @dataclass(frozen=True, eq=False)
-class SensitivityCurves:
+class SensitivityCurves(Frozen):
     """Singular values of S = (I - G K)^-1 and T = I - S at the plant output (Figs. 19-20)."""
 
     omega: np.ndarray            # rad/s
@@ -49,10 +66,10 @@ class SensitivityCurves:
 
 
 @dataclass(frozen=True, eq=False)
-class LoadOutcome:
+class LoadOutcome(Frozen):
     """One load case with one controller (simulated on the design model, as the paper)."""
 
-    result: Any                  # SimResult
+    result: SimResult
     tip_peak_m: float
     tip_rms_m: float
     rms_reduction: float         # tip RMS of "none" / this tip RMS (1 for "none")
@@ -63,7 +80,7 @@ class LoadOutcome:
 
 
 @dataclass(frozen=True, eq=False)
-class SpilloverVerdict:
+class SpilloverVerdict(Frozen):
     """The controller on the truth model (finer mesh): closed-loop stability."""
 
     stable: bool
@@ -73,7 +90,7 @@ class SpilloverVerdict:
 
 
 @dataclass(frozen=True)
-class Claim:
+class Claim(Frozen):
     """One of the paper's qualitative claims and whether this run reproduces it."""
 
     text: str
@@ -82,33 +99,35 @@ class Claim:
 
 
 @dataclass(frozen=True, eq=False, repr=False)
-class StudyResult(SummaryRepr):
+class StudyResult(SummaryRepr, Frozen):
     """Everything :func:`~smartbeam.run_study` computed."""
 
-    study: Any
-    model: Any                   # design StructuralModel
-    truth_model: Any
+    study: Study
+    model: StructuralModel       # design model
+    truth_model: StructuralModel
     frequencies_hz: np.ndarray   # design model, all modes
     truth_frequencies_hz: np.ndarray
-    mesh_convergence: dict       # n_elements -> first 4 frequencies (Hz)
-    plant: Any                   # GeneralizedPlant (H2 problem, Figure 3)
-    uncertain: Any               # UncertainPlant (Figure 4)
-    hinf_plant: Any              # the H-infinity problem of Figure 5 (control.StateSpace)
-    weight: Any                  # w_p as control.TransferFunction
-    h2: Any                      # H2Result or None
-    hinf: Any                    # HinfResult or None
-    controllers: dict            # name -> ControllerOutcome
-    robust_stability: dict       # name -> StabilityMargin (or str error)
-    performance: dict            # name -> robust performance result (or str error)
-    sensitivity: dict            # name -> SensitivityCurves
-    sampling: dict               # name -> sampling result (or str error)
-    loads: dict                  # load name -> controller name -> LoadOutcome
-    spillover: dict              # name -> SpilloverVerdict
-    claims: tuple                # Claim, ...
-    assumptions: tuple           # str, ...
-    timings_s: dict
-    provenance: dict
-    errors: dict = field(default_factory=dict)  # phase/controller -> message
+    mesh_convergence: Mapping[int, np.ndarray]   # n_elements -> first 4 frequencies (Hz)
+    plant: GeneralizedPlant      # H2 problem, Figure 3
+    uncertain: UncertainPlant    # Figure 4
+    # the H-infinity problem of Figure 5: the nominal plant's or the uncertain plant's system
+    hinf_plant: StateSpace
+    # w_p (Eq. 3.26 or the study's mode-tuned weight)
+    weight: TransferFunction
+    h2: H2Result | None
+    hinf: HinfResult | None
+    controllers: Mapping[str, ControllerOutcome]
+    robust_stability: Mapping[str, StabilityMargin | Failure]
+    performance: Mapping[str, RobustPerformance | Failure]
+    sensitivity: Mapping[str, SensitivityCurves]
+    sampling: Mapping[str, SampledRobustness | Failure]
+    loads: Mapping[str, Mapping[str, LoadOutcome]]  # load name -> controller name -> outcome
+    spillover: Mapping[str, SpilloverVerdict]
+    claims: tuple[Claim, ...]
+    assumptions: tuple[str, ...]
+    timings_s: Mapping[str, float]
+    provenance: Mapping[str, object]
+    errors: Mapping[str, Failure] = field(default_factory=dict)  # phase/controller -> failure
 
     @property
     def failed(self) -> bool:
@@ -144,11 +163,11 @@ class StudyResult(SummaryRepr):
             f"{k} {'stable' if o.stable else 'UNSTABLE'} (order {o.order})"
             for k, o in self.controllers.items()))
         for k, m in self.robust_stability.items():
-            s.row(f"margin {k}", first_line(m, 60) if isinstance(m, str) else
+            s.row(f"margin {k}", first_line(m, 60) if isinstance(m, Failure) else
                   f"margin [{num(m.margin[0])}, {num(m.margin[1])}], critical "
                   f"{num(m.critical_frequency)} rad/s")
         for k, p in self.performance.items():
-            s.row(f"perf. {k}", first_line(p, 60) if isinstance(p, str) else
+            s.row(f"perf. {k}", first_line(p, 60) if isinstance(p, Failure) else
                   f"robust mu [{num(p.peak_lower)}, {num(p.peak_upper)}], nominal peak "
                   f"{num(p.nominal_peak)}")
         for name, per in list(self.loads.items())[:3]:
@@ -158,14 +177,26 @@ class StudyResult(SummaryRepr):
                                      for k, v in self.spillover.items()) or "none")
         for c in [c for c in claims if not c.holds][:2]:
             s.row("claim fails", first_line(c.text, 80))
-        for k, v in list(self.errors.items())[:2]:
+        for k, v in list(error_texts(self.errors).items())[:2]:
             s.row(f"error {k}", first_line(v, 70))
         return s
 
 
+#: errors of these phases are reported by their message alone (the key names the analysis)
+_MESSAGE_ONLY = ("robust_stability.", "robust_performance.")
+
+
+def error_texts(errors) -> dict[str, str]:
+    """The text of each entry of :attr:`StudyResult.errors`, as ``summary.json``, the report
+    and the command line show it: ``"Kind: message"`` for a failed design, the message alone
+    for a failed robust-stability or robust-performance analysis."""
+    return {k: v.message if isinstance(v, Failure) and k.startswith(_MESSAGE_ONLY) else str(v)
+            for k, v in errors.items()}
+
+
 def jsonable(x):
     """Recursively convert numpy scalars/arrays and non-finite floats for JSON."""
-    if isinstance(x, dict):
+    if isinstance(x, Mapping):
         return {str(k): jsonable(v) for k, v in x.items()}
     if isinstance(x, list | tuple):
         return [jsonable(v) for v in x]

@@ -15,6 +15,7 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..beam.assembly import assemble
+from ..errors import Failure
 from ..systems._ss import held_system
 from ..systems.lft import lft_arrays
 from .controllers import closed_loop_outcome, design_controllers
@@ -120,7 +121,7 @@ def _spillover(truth, plant, outcomes, study):
 
 def _performance_claims(perf) -> list[Claim]:
     p = perf.get("Hinf")
-    if p is None or isinstance(p, str):
+    if p is None or isinstance(p, Failure):
         return [Claim("Hinf: nominal and robust performance (paper: 0.13 and 0.859)", False,
                       str(p) if p else "not computed")]
     why = ("" if p.nominal_peak < 1 else "; with the rate sensor S stays near 1 where the "
@@ -144,7 +145,7 @@ def _claims(result_parts, study) -> tuple[Claim, ...]:
     claims = []
     for name in ("H2", "Hinf"):
         m = rs.get(name)
-        if m is None or isinstance(m, str):
+        if m is None or isinstance(m, Failure):
             claims.append(Claim(f"{name}: robust stability for the study's uncertainty "
                                 "(margin > 1)", False, str(m) if m else "not computed"))
         else:

@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from .result import jsonable
+from ..errors import Failure
+from .result import error_texts, jsonable
 
 __all__ = ["summarize"]
 
@@ -13,10 +14,10 @@ _NAN3 = {"mass": np.nan, "damping": np.nan, "stiffness": np.nan}
 
 
 def _margin(m):
-    if m is None or isinstance(m, str):
+    if m is None or isinstance(m, Failure):
         return {"margin": [np.nan, np.nan], "critical_frequency_rad_s": np.nan,
                 "destabilizing": dict(_NAN3), "destabilizing_delta": dict(_NAN3),
-                "physical": None, "error": m or "not computed"}
+                "physical": None, "error": str(m) if m else "not computed"}
     d = m.destabilizing or {}
     pct = getattr(m, "destabilizing_percent", None) or {}
     return {"margin": list(m.margin), "critical_frequency_rad_s": m.critical_frequency,
@@ -27,9 +28,9 @@ def _margin(m):
 
 
 def _performance(p, key):
-    if p is None or isinstance(p, str):
+    if p is None or isinstance(p, Failure):
         peak = np.nan if key == "nominal" else [np.nan, np.nan]
-        return {"peak": peak, "peak_band": peak, "error": p or "not computed"}
+        return {"peak": peak, "peak_band": peak, "error": str(p) if p else "not computed"}
     band = p.band_peaks or {}
     if key == "nominal":
         return {"peak": p.nominal_peak, "peak_frequency_rad_s": p.nominal_peak_frequency,
@@ -57,7 +58,8 @@ def summarize(result) -> dict:
     """Nested dict of every headline number, with units in the key names."""
     head = "Hinf" if "Hinf" in result.robust_stability else "H2"
     ctrl = {name: {"stable": o.stable, "order": o.order, "h2_norm": o.h2_norm,
-                   "hinf_norm": o.hinf_norm, "error": o.error,
+                   "hinf_norm": o.hinf_norm,
+                   "error": None if o.error is None else str(o.error),
                    "modes_hz_zeta": [list(m) for m in o.modes]}
             for name, o in result.controllers.items()}
     h2 = result.h2
@@ -87,7 +89,7 @@ def summarize(result) -> dict:
         "claims": [{"claim": c.text, "holds": c.holds, "detail": c.detail}
                    for c in result.claims],
         "assumptions": list(result.assumptions),
-        "errors": dict(result.errors),
+        "errors": error_texts(result.errors),
         "timings_s": dict(result.timings_s),
         "provenance": dict(result.provenance),
     }
