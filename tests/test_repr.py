@@ -129,6 +129,7 @@ def test_generalized_plant(P):
 
 
 def test_study_result(model, P, up, h2, hinf, margin, perf):
+    from smartbeam.errors import Failure
     from smartbeam.study import result as R
 
     sim = sb.simulate(model, sb.Impulse(), t_end=0.05, dt=1e-3)
@@ -139,13 +140,14 @@ def test_study_result(model, P, up, h2, hinf, margin, perf):
         study=None, model=model, truth_model=model, frequencies_hz=np.array([3.3, 20.7]),
         truth_frequencies_hz=np.array([3.3, 20.7]), mesh_convergence={}, plant=P,
         uncertain=up, hinf_plant=None, weight=None, h2=h2, hinf=hinf, controllers=ctrl,
-        robust_stability={"Hinf": margin, "H2": "ConvergenceError: mu sweep timed out"},
+        robust_stability={"Hinf": margin,
+                          "H2": Failure("ConvergenceError", "mu sweep timed out")},
         performance={"Hinf": perf}, sensitivity={}, sampling={},
         loads={"impulse": {"none": load, "Hinf": load}},
         spillover={"Hinf": R.SpilloverVerdict(True, -1.0, 8)},
         claims=(R.Claim("holds", True, ""), R.Claim("a claim that fails", False, "")),
         assumptions=(), timings_s={"model": 1.0, "design": 2.0}, provenance={},
-        errors={"DVF": "design failed"})
+        errors={"DVF": Failure("AssumptionError", "design failed")})
     check(res, "1 of 2 claims hold", "1 errors", f"[{_g(margin.margin[0])}, ",
           "timed out", "a claim that fails", "Hinf 2.5x", _g(h2.norm), _g(hinf.gamma))
 
