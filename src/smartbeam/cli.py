@@ -19,6 +19,7 @@ from .beam.paper import paper_beam
 from .errors import ConfigError
 from .io.study_config import example_study_toml, load_study
 from .report.write import parse_formats, write_outputs
+from .study.error_texts import error_texts
 from .study.run import run_study
 from .study.spec import paper_study
 from .sweep.cli import add_sweep_parser
@@ -108,7 +109,7 @@ def _cmd_run(args) -> int:
     if not args.quiet:
         names = sorted({p.relative_to(out.tmp).parts[0] for p in written["files"]})
         sys.stderr.write(f"smartbeam: wrote {out.path}{os.sep} ({', '.join(names)})\n")
-    for key, msg in result.errors.items():
+    for key, msg in error_texts(result.errors).items():
         sys.stderr.write(f"smartbeam: error: {key} failed: {msg}\n")
     failed = [c for c in result.claims if not c.holds]
     if failed and not args.quiet:
