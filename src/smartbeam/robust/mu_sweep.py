@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -138,6 +139,174 @@ def _fill(s, blocks, omega, res_upper, res_lower, rtol):
     return up, lo
 
 
+class _Candidate(NamedTuple):
+    """A verified lower bound on the peak of mu: its value, frequency and bounds."""
+
+    lower: float
+    omega: float
+    bounds: MuBounds
+
+
+class _Sweeper:
+    """The state of :func:`sweep_system` after :func:`mu_response`, one method per phase.
+
+    Holds the warm starts of the upper-bound (``upper_warm``) and lower-bound (``lower_warm``)
+    solves, the floor (the best verified lower bound on the peak: no upper bound is refined
+    below it), the lower-bound candidates, the per-frequency upper bounds that :func:`_polish`
+    may lower (``ups``), the curve points (``pts``: omega -> (upper, lower)) and the best
+    refined upper value with its frequency (``refined_u``).
+    """
+
+    def __init__(self, s, blocks, r, *, rtol: float, floor: float, refine: bool,
+                 refine_iters: int, refine_lower_iters: int):
+        self.s, self.blocks, self.r, self.rtol = s, blocks, r, rtol
+        self.floor = floor
+        self.refine, self.refine_iters = refine, refine_iters
+        self.refine_lower_iters = refine_lower_iters
+        self.w = np.asarray(r.omega)
+        self.upper_warm = r.peak_bounds
+        self.lower_warm = r.peak_bounds
+        self.candidates: list[_Candidate] = []
+        self.refined_u = (0.0, np.nan)
+
+    def _g(self, x):
+        return freqresp(self.s, [x])[..., 0]
+
+    def solve_ends(self) -> None:
+        """Bounds at 0 and infinity; the ends get their (costly, cold) lower-bound search only
+        if they can set the peak."""
+        s, blocks, rtol = self.s, self.blocks, self.rtol
+        self.ends = ends = freqresp(s, [0.0, np.inf])
+        top = max(float(np.max(self.r.upper)), self.floor)
+        b0, binf = (mu_solve(ends[..., k], blocks, rtol=rtol, lower=False, full=False)
+                    for k in (0, 1))
+        self.b0, self.binf = (mu_solve(ends[..., k], blocks, rtol=rtol, warm_start=b)
+                              if b.upper > top * (1 - rtol) else b
+                              for k, b in ((0, b0), (1, binf)))
+
+    def start_points(self, full_curves: bool, critical) -> None:
+        """The curves (filled with full bounds with ``full_curves``), their points, the
+        upper bounds to polish and the candidates at the ends and at ``critical``."""
+        r, b0, binf = self.r, self.b0, self.binf
+        upper, lower = np.asarray(r.upper), np.asarray(r.lower)
+        if full_curves:
+            upper, lower = _fill(self.s, self.blocks, r.omega, upper, lower, self.rtol)
+        self.upper, self.lower = upper, lower
+        self.pts = {float(x): (float(u), float(lo)) for x, u, lo in zip(r.omega, upper, lower,
+                                                                        strict=True)}
+        self.pts[0.0] = (b0.upper, b0.lower)
+        self.candidates = [_Candidate(b0.lower, 0.0, b0), _Candidate(binf.lower, np.inf, binf)]
+        if critical is not None:
+            self.candidates.append(_Candidate(self.floor, float(critical[0]), critical[1]))
+            if np.isfinite(critical[0]):
+                self.pts[float(critical[0])] = (critical[1].upper, self.floor)
+        self.ups = {float(x): float(u) for x, u in zip(r.omega, upper, strict=True)}
+
+    def at_upper(self, x):
+        # warm-started diagonal-scaling solves: the golden search only locates the peak; each
+        # value is still a certified upper bound at x (mu.solve verifies the certificate)
+        b = mu_solve(self._g(x), self.blocks, rtol=self.rtol, lower=False, full=False,
+                     warm_start=self.upper_warm, max_newton=60, target=self.floor)
+        if b.upper <= self.upper_warm.upper:   # chain warm starts only through good values
+            self.upper_warm = b
+        self.ups[float(x)] = min(self.ups.get(float(x), np.inf), b.upper)
+        return b.upper, b
+
+    def at_lower(self, x, polish=False):
+        b = mu_solve(self._g(x), self.blocks, rtol=self.rtol, upper=False,
+                     warm_start=self.lower_warm, lower_polish=polish)
+        if b.lower >= self.lower_warm.lower:
+            self.lower_warm = b
+        return b.lower, b
+
+    def search_lower(self) -> None:
+        """Lower-bound search where the lower bound peaks and at the three largest local
+        peaks of the upper bound (the sweep computes lower bounds near its peak only, its
+        upper bound is loose elsewhere, and a real-mu search can fail)."""
+        r, w = self.r, self.w
+        starts = set(_local_peaks(self.upper, 3)) | ({int(np.argmax(self.lower))}
+                                                     if self.lower.max() > 0 else set())
+        for j in sorted(starts):
+            b = (r.peak_bounds if w[j] == r.peak_frequency
+                 else mussv(self._g(w[j]), self.blocks, rtol=self.rtol, upper=False,
+                            warm_start=r.peak_bounds))
+            self.candidates.append(_Candidate(b.lower, float(w[j]), b))
+            if self.refine and w.size >= 2:
+                self.lower_warm = b
+                x, (val, b) = golden_max(self.at_lower, *_neighbours(w, j),
+                                         self.refine_lower_iters)
+                self.candidates.append(_Candidate(val, float(x), b))
+                self.lower_warm = b
+                val, b = self.at_lower(x, polish=True)   # polish the search's final point only
+                self.candidates.append(_Candidate(val, float(x), b))
+
+    def raise_floor(self) -> None:
+        """The best verified lower bound is the floor below which no upper bound needs
+        refining."""
+        self.floor = max(self.floor, float(self.lower.max()),
+                         max(c.lower for c in self.candidates))
+
+    def refine_upper_peaks(self) -> None:
+        """Real mu peaks are kinks and the sweep's off-peak upper bounds are loose, so scan a
+        few grid intervals on each side of the largest local peaks before the golden search."""
+        if not (self.refine and self.w.size >= 2):
+            return
+        for i in _local_peaks(self.upper, 3):
+            x, val = _scan_then_golden(self.at_upper, self.w, i, self.refine_iters,
+                                       flat=self.floor * (1 + self.rtol))
+            self.refined_u = max(self.refined_u, (val, x))
+
+    def refine_at_critical(self) -> None:
+        """The upper bound must be refined where the destabilizing set lives, too: otherwise
+        a peak between grid points can leave peak_upper below peak_lower."""
+        self.best = max(self.candidates, key=lambda c: c.lower)
+        f_l, w = self.best.omega, self.w
+        if not (self.refine and 0 < f_l < np.inf and w.size >= 2):
+            return
+        j = int(np.searchsorted(w, f_l))
+        a, b = float(w[max(j - 1, 0)]), float(w[min(j, w.size - 1)])
+        a, b = (a, b) if a < b else _neighbours(w, min(j, w.size - 1))
+        cand = [(self.at_upper(f_l)[0], f_l)]
+        x, (val, _) = golden_max(self.at_upper, min(a, f_l), max(b, f_l), self.refine_iters)
+        cand.append((float(val), float(x)))
+        self.refined_u = max(self.refined_u, *cand)
+
+    def polish(self) -> None:
+        """Loose values must not set the peak: :func:`_polish` the per-frequency upper
+        bounds, which then bound the curve's points."""
+        ups, pts = self.ups, self.pts
+        if not ups:
+            return
+        _polish(self.s, self.blocks, ups, self.rtol, floor=self.floor)
+        self.refined_u = max(((u, x) for x, u in ups.items()), default=(0.0, np.nan))
+        for x, (u, lo_x) in list(pts.items()):
+            pts[x] = (min(u, ups.get(x, u)), lo_x)
+
+    def result(self, t0: float) -> Sweep:
+        """The :class:`Sweep` of the points, the peaks and sigma_max."""
+        pts, b0, binf = self.pts, self.b0, self.binf
+        ws = np.array(sorted(pts))
+        up = np.array([pts[x][0] for x in ws])
+        lo = np.array([pts[x][1] for x in ws])
+        G = freqresp(self.s, ws)
+        sig = svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0]
+        _ro(ws, up, lo, sig)
+        i = int(np.argmax(up))
+        peak_u, f_u = max((float(up[i]), float(ws[i])), self.refined_u, (binf.upper, np.inf))
+        if self.ups:   # the polished per-frequency minima (grid points included) set the peak
+            peak_u, f_u = max(self.refined_u, (b0.upper, 0.0), (binf.upper, np.inf))
+        lo_peak, f_l, bnd = self.best
+        peak_lower = max(lo_peak, float(lo.max()))
+        if peak_u < peak_lower * (1 - 1e-6):   # pragma: no cover - each lower point has its
+            raise AssertionError(                # upper evaluated at the same frequency
+                f"internal: mu upper peak {peak_u} < lower peak {peak_lower}")
+        peak_u = max(peak_u, peak_lower)       # round-off of the certificate's tolerance
+        sig_inf = float(np.linalg.norm(self.ends[..., 1], 2))
+        return Sweep(ws, up, lo, sig, float(peak_u), float(f_u), float(peak_lower),
+                     float(f_l), bnd if bnd.perturbation is not None else None,
+                     float(max(sig.max(), sig_inf)), time.monotonic() - t0)
+
+
 def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float = 600.0,
                  refine: bool = True, full_curves: bool = False, refine_iters: int = 16,
                  refine_lower_iters: int = 8, critical: tuple | None = None) -> Sweep:
@@ -156,119 +325,22 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
     t0 = time.monotonic()
     s = as_arrays(sys)
     floor = 0.0 if critical is None else float(critical[1].lower)
-    given = omega is not None
-    if given:
+    if omega is not None:
         omega = np.asarray(omega, dtype=float).ravel()
         omega = np.unique(omega[np.isfinite(omega) & (omega > 0)])
     r = mu_response(s, blocks, omega, rtol=rtol, max_time=max_time, lower=critical is None,
                     floor=floor)
-    ends = freqresp(s, [0.0, np.inf])
-    # the ends get their (costly, cold) lower-bound search only if they can set the peak
-    top = max(float(np.max(r.upper)), floor)
-    b0, binf = (mu_solve(ends[..., k], blocks, rtol=rtol, lower=False, full=False)
-                for k in (0, 1))
-    b0, binf = (mu_solve(ends[..., k], blocks, rtol=rtol, warm_start=b)
-                if b.upper > top * (1 - rtol) else b for k, b in ((0, b0), (1, binf)))
-    upper, lower = np.asarray(r.upper), np.asarray(r.lower)
-    if full_curves:
-        upper, lower = _fill(s, blocks, r.omega, upper, lower, rtol)
-    pts = {float(x): (float(u), float(lo)) for x, u, lo in zip(r.omega, upper, lower,
-                                                               strict=True)}
-    pts[0.0] = (b0.upper, b0.lower)
-    crit = [(b0.lower, 0.0, b0), (binf.lower, np.inf, binf)]
-    if critical is not None:
-        crit.append((floor, float(critical[0]), critical[1]))
-        if np.isfinite(critical[0]):
-            pts[float(critical[0])] = (critical[1].upper, floor)
-
-    upper_warm = [r.peak_bounds]
-    floor_box = [floor]
-    ups = {float(x): float(u) for x, u in zip(r.omega, upper, strict=True)}
-
-    def at_upper(x):
-        # warm-started diagonal-scaling solves: the golden search only locates the peak; each
-        # value is still a certified upper bound at x (mu.solve verifies the certificate)
-        b = mu_solve(freqresp(s, [x])[..., 0], blocks, rtol=rtol, lower=False, full=False,
-                     warm_start=upper_warm[0], max_newton=60, target=floor_box[0])
-        if b.upper <= upper_warm[0].upper:   # chain warm starts only through good values
-            upper_warm[0] = b
-        ups[float(x)] = min(ups.get(float(x), np.inf), b.upper)
-        return b.upper, b
-
-    warm = [r.peak_bounds]
-
-    def at_lower(x, polish=False):
-        b = mu_solve(freqresp(s, [x])[..., 0], blocks, rtol=rtol, upper=False,
-                     warm_start=warm[0], lower_polish=polish)
-        if b.lower >= warm[0].lower:
-            warm[0] = b
-        return b.lower, b
-
-    w = np.asarray(r.omega)
-    refined_u = (0.0, np.nan)
-    # lower-bound search first, where the lower bound peaks and at the three largest local
-    # peaks of the upper bound (the sweep computes lower bounds near its peak only, its upper
-    # bound is loose elsewhere, and a real-mu search can fail): the best verified lower
-    # bound is the floor below which no upper bound needs refining
-    starts = set(_local_peaks(upper, 3)) | ({int(np.argmax(lower))} if lower.max() > 0
-                                            else set())
-    if critical is not None:
-        starts = set()                     # the lower bound is given
-    for j in sorted(starts):
-        g = freqresp(s, [w[j]])[..., 0]
-        b = (r.peak_bounds if w[j] == r.peak_frequency
-             else mussv(g, blocks, rtol=rtol, upper=False, warm_start=r.peak_bounds))
-        crit.append((b.lower, float(w[j]), b))
-        if refine and w.size >= 2:
-            warm[0] = b
-            x, (val, b) = golden_max(at_lower, *_neighbours(w, j), refine_lower_iters)
-            crit.append((val, float(x), b))
-            warm[0] = b
-            val, b = at_lower(x, polish=True)      # polish the search's final point only
-            crit.append((val, float(x), b))
-    floor_box[0] = max(floor_box[0], float(lower.max()), max(c[0] for c in crit))
-    if refine and w.size >= 2:
-        # real mu peaks are kinks and the sweep's off-peak upper bounds are loose, so scan a
-        # few grid intervals on each side of the largest local peaks before the golden search
-        for i in _local_peaks(upper, 3):
-            x, val = _scan_then_golden(at_upper, w, i, refine_iters,
-                                       flat=floor_box[0] * (1 + rtol))
-            refined_u = max(refined_u, (val, x))
-    lo_peak, f_l, bnd = max(crit, key=lambda c: c[0])
-    if refine and 0 < f_l < np.inf and w.size >= 2:
-        # the upper bound must be refined where the destabilizing set lives, too: otherwise
-        # a peak between grid points can leave peak_upper below peak_lower
-        j = int(np.searchsorted(w, f_l))
-        a, b = float(w[max(j - 1, 0)]), float(w[min(j, w.size - 1)])
-        a, b = (a, b) if a < b else _neighbours(w, min(j, w.size - 1))
-        cand = [(at_upper(f_l)[0], f_l)]
-        x, (val, _) = golden_max(at_upper, min(a, f_l), max(b, f_l), refine_iters)
-        cand.append((float(val), float(x)))
-        refined_u = max(refined_u, *cand)
-    if ups:
-        _polish(s, blocks, ups, rtol, floor=floor_box[0])   # loose values must not set the peak
-        refined_u = max(((u, x) for x, u in ups.items()), default=(0.0, np.nan))
-        for x, (u, lo_x) in list(pts.items()):
-            pts[x] = (min(u, ups.get(x, u)), lo_x)
-    ws = np.array(sorted(pts))
-    up = np.array([pts[x][0] for x in ws])
-    lo = np.array([pts[x][1] for x in ws])
-    G = freqresp(s, ws)
-    sig = svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0]
-    _ro(ws, up, lo, sig)
-    i = int(np.argmax(up))
-    peak_u, f_u = max((float(up[i]), float(ws[i])), refined_u, (binf.upper, np.inf))
-    if ups:   # the polished per-frequency minima (grid points included) set the peak
-        peak_u, f_u = max(refined_u, (b0.upper, 0.0), (binf.upper, np.inf))
-    peak_lower = max(lo_peak, float(lo.max()))
-    if peak_u < peak_lower * (1 - 1e-6):   # pragma: no cover - each lower point has its
-        raise AssertionError(                # upper evaluated at the same frequency
-            f"internal: mu upper peak {peak_u} < lower peak {peak_lower}")
-    peak_u = max(peak_u, peak_lower)       # round-off of the certificate's tolerance
-    sig_inf = float(np.linalg.norm(ends[..., 1], 2))
-    return Sweep(ws, up, lo, sig, float(peak_u), float(f_u), float(peak_lower), float(f_l),
-                 bnd if bnd.perturbation is not None else None,
-                 float(max(sig.max(), sig_inf)), time.monotonic() - t0)
+    sw = _Sweeper(s, blocks, r, rtol=rtol, floor=floor, refine=refine,
+                  refine_iters=refine_iters, refine_lower_iters=refine_lower_iters)
+    sw.solve_ends()
+    sw.start_points(full_curves, critical)
+    if critical is None:                   # else the lower bound is given
+        sw.search_lower()
+    sw.raise_floor()
+    sw.refine_upper_peaks()
+    sw.refine_at_critical()
+    sw.polish()
+    return sw.result(t0)
 
 
 def sweep_response(resp, blocks, omega, *, rtol: float = 1e-3,
