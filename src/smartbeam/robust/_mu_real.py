@@ -141,53 +141,78 @@ def _delta(s: Structure, q, lam):
 def real_search(M: np.ndarray, s: Structure, grid: int | None = None):
     """Exact (two scalars) or scanned (three scalars) search on normalized ``M``; returns a
     :class:`RealSearch`, or None where it does not apply (too large a rank, real ``M``)."""
-    from ._mu_power import verify_perturbation
-
     if not applicable(s):
         return None
     C = _compress(M, s)
     r, k = C[0].shape[0], len(s.blocks)
     if r == 0 or r > (MAX_RANK_2 if k == 2 else MAX_RANK_3):
         return None
-    cands, ambiguous = [], False      # (|lambda|, q, lambda)
+    if k == 3 and grid is None:
+        grid = 64 if r <= 3 else 24
+    found = _edge_candidates(C, k, grid)
+    if found is None:
+        return None
+    cands, ambiguous = found
+    best, best_delta = _best_verified(M, s, cands, k)
+    return _outcome(k, best, best_delta, bool(cands), ambiguous, grid)
 
-    def edge(q_fixed, j_free):
-        nonlocal ambiguous
-        C0 = sum(qi * C[i] for i, qi in enumerate(q_fixed) if i != j_free)
-        res = edge_points(C0, C[j_free])
-        if res is None:
-            return False
-        pts, amb = res
-        ambiguous |= amb
-        for sv, lam in pts:
-            q = list(q_fixed)
-            q[j_free] = sv
-            cands.append((abs(lam), q, lam))
-        return True
 
+def _edge(C, q_fixed, j_free, cands: list) -> bool | None:
+    """Real points of one edge (the other coordinates fixed at ``q_fixed``) appended to
+    ``cands`` as (|lambda|, q, lambda); returns whether some were ambiguous, None if the
+    edge's pencil is singular."""
+    C0 = sum(qi * C[i] for i, qi in enumerate(q_fixed) if i != j_free)
+    res = edge_points(C0, C[j_free])
+    if res is None:
+        return None
+    pts, amb = res
+    for sv, lam in pts:
+        q = list(q_fixed)
+        q[j_free] = sv
+        cands.append((abs(lam), q, lam))
+    return amb
+
+
+def _edge_lines(k: int, grid: int | None):
+    """(q_fixed, j_free) of the lines searched: the box's edges (two scalars), or each face's
+    edges both ways and ``grid`` - 2 lines across it (three scalars)."""
     if k == 2:
         for i in (0, 1):
             q = [0.0, 0.0]
             q[i] = 1.0
-            if not edge(q, 1 - i):
-                return None
-    else:
-        if grid is None:
-            grid = 64 if r <= 3 else 24
-        for i in range(3):
-            j, jj = [x for x in range(3) if x != i]
-            for fixed_free in ((j, jj), (jj, j)):     # the face's edges, both ways
-                f, free = fixed_free
-                for sg in (-1.0, 1.0):
-                    q = [0.0] * 3
-                    q[i], q[f] = 1.0, sg
-                    if not edge(q, free):
-                        return None
-            for sg in np.linspace(-1, 1, grid)[1:-1]:
+            yield q, 1 - i
+        return
+    for i in range(3):
+        j, jj = [x for x in range(3) if x != i]
+        for fixed_free in ((j, jj), (jj, j)):     # the face's edges, both ways
+            f, free = fixed_free
+            for sg in (-1.0, 1.0):
                 q = [0.0] * 3
-                q[i], q[j] = 1.0, float(sg)
-                if not edge(q, jj):
-                    return None
+                q[i], q[f] = 1.0, sg
+                yield q, free
+        for sg in np.linspace(-1, 1, grid)[1:-1]:
+            q = [0.0] * 3
+            q[i], q[j] = 1.0, float(sg)
+            yield q, jj
+
+
+def _edge_candidates(C, k: int, grid: int | None):
+    """(candidates, ambiguous) over the lines of :func:`_edge_lines`, None if a pencil is
+    singular."""
+    cands, ambiguous = [], False      # (|lambda|, q, lambda)
+    for q, free in _edge_lines(k, grid):
+        amb = _edge(C, q, free, cands)
+        if amb is None:
+            return None
+        ambiguous |= amb
+    return cands, ambiguous
+
+
+def _best_verified(M, s: Structure, cands: list, k: int):
+    """The largest verified 1/||delta|| of the candidates (largest |lambda| first; two
+    scalars: the first verified one, three: the best of four, locally refined)."""
+    from ._mu_power import verify_perturbation
+
     cands.sort(key=lambda c: -c[0])
     best, best_delta = 0.0, None
     tried = []
@@ -205,10 +230,14 @@ def real_search(M: np.ndarray, s: Structure, grid: int | None = None):
             best, best_delta = 1.0 / nrm, d
         if k == 2 and best_delta is not None:
             break                                       # sorted: the first verified is mu
+    return best, best_delta
+
+
+def _outcome(k: int, best, best_delta, any_cands: bool, ambiguous: bool, grid):
     if k == 2:
         if best_delta is not None:
             return RealSearch(best, best_delta, "exact", "two real scalars: exact (edges)")
-        if cands or ambiguous:
+        if any_cands or ambiguous:
             return RealSearch(0.0, None, "unresolved",
                               "two real scalars: near-real solutions not verified")
         return RealSearch(0.0, None, "zero", "two real scalars: no real solution")

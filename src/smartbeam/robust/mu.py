@@ -279,20 +279,8 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     t0 = time.monotonic()
     lo, delta, small = 0.0, None, None
     if lower:
-        closed = _closed_form_lower(Mn, s)
-        if closed is None:
-            # two or three real scalars: exact edges / face scan (docs/mu.md)
-            small = real_search(Mn, s)
-        if small is not None and small.status != "unresolved":
-            found = (small.lower, small.delta)
-        else:
-            found = closed if closed is not None else lower_bound(
-                Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
-                polish=lower_polish)
-        if found[1] is not None and found[0] > 1e-9:
-            d = np.asarray(found[1], dtype=complex) / smax
-            if verify_perturbation(M, d):
-                lo, delta = 1.0 / s.delta_norm(d), d
+        lo, delta, small = _lower(M, Mn, s, smax, wdelta, seed, max_time, lower_budget,
+                                  lower_polish)
     if upper:
         closed = _closed_form_upper(M, s, smax)
         if closed is not None:
@@ -316,21 +304,48 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
         beta = smax * _INFLATE
     beta = max(beta, lo)
     if small is not None:
-        if small.status == "zero" and upper and beta > 0:
-            beta = 0.0
-            method += ("; upper 0 by the exact test (the scalings do not certify it): "
-                       + small.detail)
-        elif small.status == "zero":
-            method += ("; mu = 0 also by the exact test: " if upper else
-                       "; mu = 0 by the exact test (upper bound not computed): ") + small.detail
-        elif small.status in ("exact", "search"):
-            method += "; lower bound: " + small.detail
-        elif lo == 0 and beta > 0:
-            method += "; lower bound 0 unresolved (mu may be 0 or not): " + small.detail
+        beta, method = _exact_test(small, upper, beta, lo, method)
     resid = sc.residual(M, beta)
     dn = None if delta is None else delta * smax
     return MuBounds(float(beta), float(lo), _ro(delta), sc, s, smax, resid, method,
                     (state, dn))
+
+
+def _lower(M, Mn, s: Structure, smax, wdelta, seed, max_time, lower_budget, lower_polish):
+    """(lower bound, its verified perturbation or None, the small real search or None) of
+    :func:`solve`; ``Mn = M / smax``."""
+    lo, delta, small = 0.0, None, None
+    closed = _closed_form_lower(Mn, s)
+    if closed is None:
+        # two or three real scalars: exact edges / face scan (docs/mu.md)
+        small = real_search(Mn, s)
+    if small is not None and small.status != "unresolved":
+        found = (small.lower, small.delta)
+    else:
+        found = closed if closed is not None else lower_bound(
+            Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
+            polish=lower_polish)
+    if found[1] is not None and found[0] > 1e-9:
+        d = np.asarray(found[1], dtype=complex) / smax
+        if verify_perturbation(M, d):
+            lo, delta = 1.0 / s.delta_norm(d), d
+    return lo, delta, small
+
+
+def _exact_test(small, upper: bool, beta: float, lo: float, method: str):
+    """(upper bound, method text) of :func:`solve` after the small real search ``small``."""
+    if small.status == "zero" and upper and beta > 0:
+        beta = 0.0
+        method += ("; upper 0 by the exact test (the scalings do not certify it): "
+                   + small.detail)
+    elif small.status == "zero":
+        method += ("; mu = 0 also by the exact test: " if upper else
+                   "; mu = 0 by the exact test (upper bound not computed): ") + small.detail
+    elif small.status in ("exact", "search"):
+        method += "; lower bound: " + small.detail
+    elif lo == 0 and beta > 0:
+        method += "; lower bound 0 unresolved (mu may be 0 or not): " + small.detail
+    return beta, method
 
 
 def _check_options(s: Structure, warm_start, rtol, max_time, seed):

@@ -24,7 +24,7 @@ import time
 
 from ..errors import ConvergenceError, InfeasibleError
 
-__all__ = ["bracket", "refine"]
+__all__ = ["Clock", "bracket", "refine"]
 
 EXPAND = 4.0
 MAX_EXPAND = 60
@@ -32,7 +32,7 @@ MAX_EXPAND = 60
 ZERO_RTOL = 1e-8
 
 
-class _Clock:
+class Clock:
     def __init__(self, max_iter, max_time):
         self.t0 = time.perf_counter()
         self.max_iter, self.max_time, self.n = max_iter, max_time, 0

@@ -24,10 +24,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import _normalize as nz
+from . import _normalize as norm_
 from .riccati import solve_hamiltonian_are
 
-__all__ = ["Evaluation", "GammaProblem"]
+__all__ = ["Evaluation", "GammaProblem", "riccatis"]
 
 #: X, Y count as positive semidefinite if min eig >= -PSD_RTOL * max(||X||, 1)
 PSD_RTOL = 1e-9
@@ -48,7 +48,7 @@ class Evaluation:
     merit: dict | None = None  # stage -> value, < 0 feasible, smooth through the boundary
 
 
-def _riccati_x(p: nz.Parts, gamma: float):
+def _riccati_x(p: norm_.Parts, gamma: float):
     """X solution of the normalized D11 = D22 = 0 problem at gamma."""
     g2 = 1.0 / (gamma * gamma)
     E = p.D12.T @ p.C1
@@ -57,7 +57,7 @@ def _riccati_x(p: nz.Parts, gamma: float):
     return solve_hamiltonian_are(p.A - p.B2 @ E, Rx, 0.5 * (Qx + Qx.T))
 
 
-def _riccati_y(p: nz.Parts, gamma: float):
+def _riccati_y(p: norm_.Parts, gamma: float):
     """Y solution (the dual equation)."""
     g2 = 1.0 / (gamma * gamma)
     G = p.B1 @ p.D21.T
@@ -66,7 +66,7 @@ def _riccati_y(p: nz.Parts, gamma: float):
     return solve_hamiltonian_are((p.A - G @ p.C2).T, Ry, 0.5 * (Qy + Qy.T))
 
 
-def _riccatis(p: nz.Parts, gamma: float):
+def riccatis(p: norm_.Parts, gamma: float):
     """(X solution, Y solution) of the normalized D11 = D22 = 0 problem at gamma."""
     return _riccati_x(p, gamma), _riccati_y(p, gamma)
 
@@ -86,7 +86,7 @@ def _psd(X):
     return ok, (-1.0 / lam if lam != 0 else -np.inf)
 
 
-def _central(p: nz.Parts, gamma, X, Y):
+def _central(p: norm_.Parts, gamma, X, Y):
     g2 = 1.0 / (gamma * gamma)
     n = p.A.shape[0]
     F = -(p.B2.T @ X + p.D12.T @ p.C1)
@@ -104,9 +104,9 @@ _NAMES = {"X": "full information", "Y": "output estimation"}
 class GammaProblem:
     """A normalized plant with D22 = 0, prepared for repeated gamma evaluations."""
 
-    def __init__(self, base: nz.Parts):
+    def __init__(self, base: norm_.Parts):
         self.base = base
-        self.parrott, self._blocks = nz.parrott(base)
+        self.parrott, self._blocks = norm_.parrott(base)
         self.has_d11 = bool(np.any(base.D11))
         self.evaluations = 0
         self.order = ("X", "Y")
@@ -115,12 +115,13 @@ class GammaProblem:
         """(plant for the core, map of core controllers back to ``base``)."""
         if not self.has_d11:
             return self.base, lambda K: K
-        ps, DK0 = nz.shift(self.base, gamma, self.parrott, self._blocks)
-        pm = nz.mobius(ps, gamma)
-        pn, Su, Sy = nz.normalize(nz.remove_d22(pm))
+        ps, DK0 = norm_.shift(self.base, gamma, self.parrott, self._blocks)
+        pm = norm_.mobius(ps, gamma)
+        pn, Su, Sy = norm_.normalize(norm_.remove_d22(pm))
 
         def back(K):
-            return nz.add_feedthrough(nz.restore_d22(nz.unnormalize(K, Su, Sy), pm.D22), DK0)
+            K = norm_.restore_d22(norm_.unnormalize(K, Su, Sy), pm.D22)
+            return norm_.add_feedthrough(K, DK0)
 
         return pn, back
 

@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import ConfigError
-from . import _normalize as nz
+from . import _normalize as norm_
 
 __all__ = ["regularize_parts", "DEFAULT_RELATIVE_EPS"]
 
@@ -29,7 +29,7 @@ def _scale(D, C, B, A):
     return s if s > 0 else 1.0
 
 
-def regularize_parts(p: nz.Parts, report, regularize):
+def regularize_parts(p: norm_.Parts, report, regularize):
     """(plant, {"D12": eps, "D21": eps}) with the needed regularization applied."""
     if regularize is False or regularize is None:
         return p, {}
@@ -42,7 +42,7 @@ def regularize_parts(p: nz.Parts, report, regularize):
     if not report["D12 rank"].passed:
         eps = (DEFAULT_RELATIVE_EPS * _scale(p.D12, p.C1, p.B2, p.A)
                if regularize is True else float(regularize))
-        p = nz.Parts(p.A, p.B1, p.B2, np.vstack([p.C1, np.zeros((nu, n))]), p.C2,
+        p = norm_.Parts(p.A, p.B1, p.B2, np.vstack([p.C1, np.zeros((nu, n))]), p.C2,
                      np.vstack([p.D11, np.zeros((nu, nw))]),
                      np.vstack([p.D12, eps * np.eye(nu)]), p.D21, p.D22)
         added["D12"] = eps
@@ -50,7 +50,7 @@ def regularize_parts(p: nz.Parts, report, regularize):
         eps = (DEFAULT_RELATIVE_EPS * _scale(p.D21, p.C2, p.B1, p.A)
                if regularize is True else float(regularize))
         nzz = p.C1.shape[0]
-        p = nz.Parts(p.A, np.hstack([p.B1, np.zeros((n, ny))]), p.B2, p.C1, p.C2,
+        p = norm_.Parts(p.A, np.hstack([p.B1, np.zeros((n, ny))]), p.B2, p.C1, p.C2,
                      np.hstack([p.D11, np.zeros((nzz, ny))]), p.D12,
                      np.hstack([p.D21, eps * np.eye(ny)]), p.D22)
         added["D21"] = eps

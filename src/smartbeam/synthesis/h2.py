@@ -33,7 +33,7 @@ from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConvergenceError
 from ..systems._ss import lazy_statespace, partition
 from ..systems.norms import h2norm
-from . import _normalize as nz
+from . import _normalize as norm_
 from ._certify import closed_loop, controller_ss, spectral_abscissa
 from ._modal import modal_basis, to_modal
 from .assumptions import check_assumptions
@@ -104,7 +104,7 @@ def _ro(a):
     return a
 
 
-def _solve(p: nz.Parts):
+def _solve(p: norm_.Parts):
     E = p.D12.T @ p.C1
     sx = solve_hamiltonian_are(p.A - p.B2 @ E, -p.B2 @ p.B2.T, p.C1.T @ p.C1 - E.T @ E)
     G = p.B1 @ p.D21.T
@@ -167,7 +167,7 @@ def h2syn(P, nmeas=None, ncon=None, *, rtol=1e-5) -> H2Result:
     and Optimal Control (1996), ch. 14.
     """
     _, blocks = partition(P, nmeas, ncon)
-    p = nz.Parts.of(blocks)
+    p = norm_.Parts.of(blocks)
     nmeas, ncon = p.C2.shape[0], p.B2.shape[1]
     if np.any(p.D11):
         raise AssumptionError(
@@ -176,7 +176,7 @@ def h2syn(P, nmeas=None, ncon=None, *, rtol=1e-5) -> H2Result:
             "norm (a white-noise w gives infinite-variance z). Remove the direct term, or "
             "use hinfsyn")
     check_assumptions(p.abcd(), nmeas, ncon).raise_if_failed()
-    pn, Su, Sy = nz.normalize(nz.remove_d22(p))
+    pn, Su, Sy = norm_.normalize(norm_.remove_d22(p))
     basis = modal_basis(pn.A)  # stiff FE plants: Riccati steps in real modal coordinates
     if basis is not None:
         pn = to_modal(pn, *basis)
@@ -194,7 +194,7 @@ def h2syn(P, nmeas=None, ncon=None, *, rtol=1e-5) -> H2Result:
         T, Ti = basis
         X, Y, F, L = Ti.T @ X @ Ti, T @ Y @ T.T, F @ Ti, T @ L
         X, Y = 0.5 * (X + X.T), 0.5 * (Y + Y.T)
-    K = nz.restore_d22(nz.unnormalize(Kn, Su, Sy), p.D22)
+    K = norm_.restore_d22(norm_.unnormalize(Kn, Su, Sy), p.D22)
     Kss = controller_ss(K, nmeas, ncon)
     cl = closed_loop(P, Kss, nmeas, ncon)
     alpha = spectral_abscissa(cl)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
@@ -26,10 +27,10 @@ from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, InfeasibleError
 from ..systems._ss import as_arrays, lazy_statespace, partition
 from ..systems.norms import hinfnorm
-from . import _normalize as nz
+from . import _normalize as norm_
 from ._certify import closed_loop, controller_ss, spectral_abscissa
-from ._gamma import _Clock, bracket, refine
-from ._hinf_core import GammaProblem, _riccatis
+from ._gamma import Clock, bracket, refine
+from ._hinf_core import GammaProblem, riccatis
 from ._regularize import regularize_parts
 from .assumptions import check_assumptions
 
@@ -148,9 +149,9 @@ def _check_args(gamma, rtol, backoff):
     return g, g
 
 
-def _start(pn: nz.Parts, parrott: float) -> float:
+def _start(pn: norm_.Parts, parrott: float) -> float:
     """First gamma to try: sqrt(rho(X2 Y2)) of the gamma -> infinity Riccati solutions."""
-    sx, sy = _riccatis(pn, math.inf)
+    sx, sy = riccatis(pn, math.inf)
     g = 0.0
     if sx.ok and sy is not None and sy.ok and sx.X.size:
         g = math.sqrt(max(float(np.max(np.abs(np.linalg.eigvals(sx.X @ sy.X)))), 0.0))
@@ -253,17 +254,17 @@ def hinfsyn(P, nmeas=None, ncon=None, gamma=None, rtol=1e-4, regularize=False, b
     """
     glo, ghi = _check_args(gamma, rtol, backoff)
     _, blocks = partition(P, nmeas, ncon)
-    p = nz.Parts.of(blocks)
+    p = norm_.Parts.of(blocks)
     nmeas, ncon = p.C2.shape[0], p.B2.shape[1]
     report = check_assumptions(p.abcd(), nmeas, ncon)
     p, reg = regularize_parts(p, report, regularize)
     if reg:
         report = check_assumptions(p.abcd(), nmeas, ncon)
     report.raise_if_failed()
-    pn, Su, Sy = nz.normalize(nz.remove_d22(p))
+    pn, Su, Sy = norm_.normalize(norm_.remove_d22(p))
     prob = GammaProblem(pn)
     back = _outer_map(Su, Sy, p.D22)
-    clock = _Clock(max_iter, max_time)
+    clock = Clock(max_iter, max_time)
     t0 = time.perf_counter()
     if glo is not None and glo == ghi:
         lo, hi, ev, bounds = prob.parrott, glo, prob.evaluate(glo, controller=True), {}
@@ -279,13 +280,13 @@ def hinfsyn(P, nmeas=None, ncon=None, gamma=None, rtol=1e-4, regularize=False, b
         if backoff is not None and backoff > 1:
             ev = prob.evaluate(hi * backoff, controller=True)
     bounds.setdefault("parrott", prob.parrott)
-    return _finish(P, prob, ev, back, nmeas, ncon, rtol, (lo, hi), gamma_opt, bounds, reg,
-                   clock, t0, steps=1 if math.isnan(gamma_opt) else 10)
+    return _finish(_Design(P, prob, back, nmeas, ncon, rtol, (lo, hi), gamma_opt, bounds, reg,
+                           clock, t0, steps=1 if math.isnan(gamma_opt) else 10), ev)
 
 
 def _outer_map(Su, Sy, D22):
     def back(K):
-        return nz.restore_d22(nz.unnormalize(K, Su, Sy), D22)
+        return norm_.restore_d22(norm_.unnormalize(K, Su, Sy), D22)
     return back
 
 
@@ -297,9 +298,33 @@ def _scale(P) -> float:
         n(s.D, 2))
 
 
-def _finish(P, prob, ev, back, nmeas, ncon, rtol, brk, gamma_opt, bounds, reg, clock, t0,
-            steps):
+@dataclass(frozen=True)
+class _Design:
+    """What :func:`_finish` needs besides the evaluation: the plant ``P``, the gamma problem,
+    the map ``back`` of normalized controllers to the plant's, the dimensions, ``rtol``, the
+    bracket ``brk`` = (lo, hi), ``gamma_opt``, the lower bounds, the regularization, the
+    iteration clock, the start time ``t0`` and the number of gamma levels to try."""
+
+    P: object
+    prob: GammaProblem
+    back: Callable
+    nmeas: int
+    ncon: int
+    rtol: float
+    brk: tuple
+    gamma_opt: float
+    bounds: dict
+    reg: dict
+    clock: Clock
+    t0: float
+    steps: int
+
+
+def _finish(d: _Design, ev):
     """Certify the design at ev.gamma; if that fails, step gamma up (at most steps - 1)."""
+    P, prob, back, nmeas, ncon, rtol = d.P, d.prob, d.back, d.nmeas, d.ncon, d.rtol
+    brk, gamma_opt, bounds, reg, clock, t0, steps = (d.brk, d.gamma_opt, d.bounds, d.reg,
+                                                      d.clock, d.t0, d.steps)
     why = ""
     for k in range(steps):
         if ev.feasible:
