@@ -52,7 +52,7 @@ def fast_mu_stubs(monkeypatch):
         return margins.StabilityMargin(
             margin=(1 / s[i], np.inf), critical_frequency=float(w[i]), destabilizing=None,
             destabilizing_percent=None, physical=None, robustly_stable=bool(s[i] < 1) or None,
-            omega=w, mu_upper=s, mu_lower=np.zeros_like(s), sigma_max=s, peak_upper=s[i],
+            omega=w, upper=s, lower=np.zeros_like(s), sigma_max=s, peak_upper=s[i],
             peak_lower=0.0, peak_frequency=float(w[i]), sigma_peak=s[i], verification={},
             notes=("test stub: unstructured bound",), elapsed=0.0)
 
@@ -67,7 +67,7 @@ def fast_mu_stubs(monkeypatch):
         nan = np.full_like(nom, np.nan)
         inb = (c.omega >= band_rad_s[0]) & (c.omega <= band_rad_s[1])
         return performance.RobustPerformance(
-            omega=c.omega, nominal=nom, mu_upper=nan, mu_lower=nan, sigma_max=nan,
+            omega=c.omega, nominal=nom, upper=nan, lower=nan, sigma_max=nan,
             nominal_peak=nom[i], nominal_peak_frequency=c.omega[i], peak_upper=np.nan,
             peak_lower=np.nan, peak_frequency=np.nan, sigma_peak=np.nan, band=band_rad_s,
             band_peaks={"nominal": nom[inb].max(), "mu_upper": np.nan, "mu_lower": np.nan,

@@ -1,4 +1,5 @@
-"""Old import paths of moved names, kept for one release with a ``DeprecationWarning``.
+"""Old import paths of moved names and old names of renamed attributes, kept for one release
+with a ``DeprecationWarning``.
 
 A shim module ends with ``__getattr__ = moved(__name__, {"name": "new.module", ...})``: the
 first access of a moved name warns and returns the object from its new home. The new module is
@@ -11,7 +12,7 @@ from __future__ import annotations
 import importlib
 import warnings
 
-__all__ = ["moved"]
+__all__ = ["moved", "renamed"]
 
 
 def moved(old: str, homes: dict[str, str]):
@@ -27,3 +28,17 @@ def moved(old: str, homes: dict[str, str]):
         return getattr(importlib.import_module(home), name)
 
     return __getattr__
+
+
+def renamed(new: str, old: str) -> property:
+    """A read-only property ``old`` of a class that warns and returns its attribute ``new``
+    (e.g. a renamed field of a frozen dataclass: ``mu_upper = renamed("upper", "mu_upper")``).
+    """
+
+    def get(self):
+        warnings.warn(f"{type(self).__name__}.{old} is deprecated, use .{new}; the old name "
+                      "will be removed in the next release", DeprecationWarning, stacklevel=2)
+        return getattr(self, new)
+
+    get.__name__ = old
+    return property(get, doc=f"Deprecated alias of :attr:`{new}`.")

@@ -30,7 +30,7 @@ THEORIES = ("euler-bernoulli", "timoshenko")
 BOUNDARIES = ("clamped-free", "simply-supported", "clamped-clamped")
 
 
-def _number(path: str, value, *, positive=True, allow_zero=False, unit="") -> float:
+def check_number(path: str, value, *, positive=True, allow_zero=False, unit="") -> float:
     """Validate a real scalar; return it as float."""
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise ConfigError(path, value, "must be a real number" + (f" ({unit})" if unit else ""))
@@ -73,12 +73,12 @@ class Material:
 
     def __post_init__(self):
         t = self._table
-        _number(f"{t}.youngs_modulus", self.youngs_modulus, unit="Pa")
-        _number(f"{t}.density", self.density, unit="kg/m^3")
-        nu = _number(f"{t}.poisson_ratio", self.poisson_ratio, positive=False)
+        check_number(f"{t}.youngs_modulus", self.youngs_modulus, unit="Pa")
+        check_number(f"{t}.density", self.density, unit="kg/m^3")
+        nu = check_number(f"{t}.poisson_ratio", self.poisson_ratio, positive=False)
         if not -1.0 < nu < 0.5:
             raise ConfigError(f"{t}.poisson_ratio", self.poisson_ratio, "must be in (-1, 0.5)")
-        k = _number(f"{t}.shear_coefficient", self.shear_coefficient)
+        k = check_number(f"{t}.shear_coefficient", self.shear_coefficient)
         if k > 1.0:
             raise ConfigError(f"{t}.shear_coefficient", self.shear_coefficient,
                               "must be in (0, 1]")
@@ -116,21 +116,21 @@ class PiezoMaterial:
     k31: float | None = None
 
     def __post_init__(self):
-        _number("piezo.youngs_modulus", self.youngs_modulus, unit="Pa")
-        d = _number("piezo.d31", self.d31, positive=False, unit="m/V")
+        check_number("piezo.youngs_modulus", self.youngs_modulus, unit="Pa")
+        d = check_number("piezo.d31", self.d31, positive=False, unit="m/V")
         if d == 0.0:
             raise ConfigError("piezo.d31", self.d31, "must be non-zero (m/V)")
         if abs(d) > 1e-8:
             raise ConfigError("piezo.d31", self.d31,
                               "is implausibly large: piezo d31 is of order 1e-10 m/V")
-        _number("piezo.density", self.density, unit="kg/m^3")
-        nu = _number("piezo.poisson_ratio", self.poisson_ratio, positive=False)
+        check_number("piezo.density", self.density, unit="kg/m^3")
+        nu = check_number("piezo.poisson_ratio", self.poisson_ratio, positive=False)
         if not -1.0 < nu < 0.5:
             raise ConfigError("piezo.poisson_ratio", self.poisson_ratio, "must be in (-1, 0.5)")
         for name in ("g31", "k31"):
             v = getattr(self, name)
             if v is not None:
-                _number(f"piezo.{name}", v, positive=False)
+                check_number(f"piezo.{name}", v, positive=False)
 
     @property
     def shear_modulus(self) -> float:
@@ -154,10 +154,10 @@ class PiezoPatch:
         self.validate("patch")
 
     def validate(self, path: str) -> None:
-        _number(f"{path}.start", self.start, allow_zero=True, unit="m")
-        _number(f"{path}.end", self.end, unit="m")
-        _number(f"{path}.width", self.width, unit="m")
-        _number(f"{path}.thickness", self.thickness, unit="m")
+        check_number(f"{path}.start", self.start, allow_zero=True, unit="m")
+        check_number(f"{path}.end", self.end, unit="m")
+        check_number(f"{path}.width", self.width, unit="m")
+        check_number(f"{path}.thickness", self.thickness, unit="m")
         if self.end <= self.start:
             raise ConfigError(f"{path}.end", self.end, f"must be > start = {self.start} (m)")
 
@@ -182,7 +182,7 @@ class RayleighDamping:
             raise ConfigError("damping", (self.ratios, self.modes),
                               "Rayleigh damping needs two ratios and two mode numbers")
         for i, z in enumerate(self.ratios):
-            _number(f"damping.ratios[{i}]", z, allow_zero=True)
+            check_number(f"damping.ratios[{i}]", z, allow_zero=True)
         for i, m in enumerate(self.modes):
             if isinstance(m, bool) or not isinstance(m, int) or m < 1:
                 raise ConfigError(f"damping.modes[{i}]", m, "must be a mode number >= 1")
@@ -203,7 +203,7 @@ class ModalDamping:
         if len(self.ratios) == 0:
             raise ConfigError("damping.ratios", self.ratios, "must hold at least one ratio")
         for i, z in enumerate(self.ratios):
-            _number(f"damping.ratios[{i}]", z, allow_zero=True)
+            check_number(f"damping.ratios[{i}]", z, allow_zero=True)
         object.__setattr__(self, "ratios", tuple(float(z) for z in self.ratios))
 
 
@@ -254,9 +254,9 @@ class SmartBeam:
     rotary_inertia: bool = False
 
     def __post_init__(self):
-        L = _number("beam.length", self.length, unit="m")
-        _number("beam.width", self.width, unit="m")
-        h = _number("beam.thickness", self.thickness, unit="m")
+        L = check_number("beam.length", self.length, unit="m")
+        check_number("beam.width", self.width, unit="m")
+        h = check_number("beam.thickness", self.thickness, unit="m")
         if h >= L:
             raise ConfigError("beam.thickness", self.thickness,
                               f"must be smaller than beam.length = {L} (m)")
@@ -277,7 +277,7 @@ class SmartBeam:
             raise ConfigError("beam.boundary", self.boundary, f"must be one of {BOUNDARIES}")
         if not isinstance(self.damping, RayleighDamping | ModalDamping):
             raise ConfigError("damping", self.damping, "must be RayleighDamping or ModalDamping")
-        _number("beam.sensor_gain", self.sensor_gain, unit="V/A")
+        check_number("beam.sensor_gain", self.sensor_gain, unit="V/A")
         if not isinstance(self.rotary_inertia, bool):
             raise ConfigError("beam.rotary_inertia", self.rotary_inertia, "must be true or false")
         object.__setattr__(self, "patches", tuple(self.patches))

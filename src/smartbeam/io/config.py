@@ -29,7 +29,7 @@ from ..beam.spec import (
     PiezoPatch,
     RayleighDamping,
     SmartBeam,
-    _number,
+    check_number,
 )
 from ..errors import ConfigError
 from .toml import dumps
@@ -152,7 +152,7 @@ def beam_from_dict(data: dict) -> SmartBeam:
         raise validation_error(e) from None
     base = paper_beam()
     beam = _set(f.beam.model_dump())
-    length = _number("beam.length", beam.get("length", base.length), unit="m")
+    length = check_number("beam.length", beam.get("length", base.length), unit="m")
     material = dataclasses.replace(base.material, **_set(f.material.model_dump()))
     piezo = dataclasses.replace(base.piezo, **_set(f.piezo.model_dump()))
     if f.patches is None:
@@ -207,7 +207,7 @@ def beam_to_dict(spec: SmartBeam) -> dict:
     return out
 
 
-_COMMENTS = {
+COMMENTS = {
     "beam.length": "m (Table 1)",
     "beam.width": "m (Table 1)",
     "beam.thickness": "m (Table 1)",
@@ -237,4 +237,4 @@ def example_toml() -> str:
     header = ("smartbeam configuration: the paper's example (Stavroulakis et al., ECCOMAS 2004,\n"
               "Table 1). Every table or key may be left out; it then takes this value.\n"
               "SI units. [[patches]]: one table per collocated sensor/actuator pair.")
-    return dumps(beam_to_dict(paper_beam()), _COMMENTS, header)
+    return dumps(beam_to_dict(paper_beam()), COMMENTS, header)

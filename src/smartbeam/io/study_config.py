@@ -24,7 +24,7 @@ from ..study.spec import (
     paper_study,
 )
 from .config import (
-    _COMMENTS,
+    COMMENTS,
     BeamFile,
     beam_from_dict,
     beam_to_dict,
@@ -36,7 +36,7 @@ from .toml import dumps
 __all__ = ["study_from_dict", "load_study", "study_to_dict", "example_study_toml"]
 
 _STRICT = ConfigDict(extra="forbid", strict=True)
-_LOAD_FIELDS = {
+LOAD_FIELDS = {
     "impulse": {"force", "node", "duration"},
     "sinusoid": {"amplitude", "frequency", "nodes"},
     "periodic-impulse": {"amplitude", "period", "duration", "nodes"},
@@ -79,14 +79,14 @@ def _set(model) -> dict:
 def _load_case(name: str, table: dict) -> LoadCase:
     table = dict(table)
     kind = table.pop("kind", None)
-    if kind not in _LOAD_FIELDS:
+    if kind not in LOAD_FIELDS:
         raise ConfigError(f"loads.{name}.kind", kind,
-                          f"must be one of {tuple(_LOAD_FIELDS)}")
+                          f"must be one of {tuple(LOAD_FIELDS)}")
     for key in table:
-        if key not in _LOAD_FIELDS[kind]:
+        if key not in LOAD_FIELDS[kind]:
             raise ConfigError(f"loads.{name}.{key}", table[key],
                               f"unknown key for a {kind} load (allowed: "
-                              f"{', '.join(sorted(_LOAD_FIELDS[kind]))})")
+                              f"{', '.join(sorted(LOAD_FIELDS[kind]))})")
     case = LoadCase(name, kind, tuple((k, tuple(v) if isinstance(v, list) else v)
                                       for k, v in table.items()))
     case.build()  # validates the load's own fields, naming them
@@ -145,7 +145,7 @@ def study_to_dict(study: Study) -> dict:
 
 
 _STUDY_COMMENTS = {
-    **_COMMENTS,
+    **COMMENTS,
     "uncertainty.mass": "fraction: M(1 + 0.1 d), |d| <= 1 (assumption)",
     "uncertainty.damping": "fraction (assumption)",
     "uncertainty.stiffness": "fraction (assumption)",

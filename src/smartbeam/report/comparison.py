@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from ..study.spec import _piezo_texts
+from ..study.spec import piezo_texts
 
 __all__ = ["Row", "paper_comparison", "fmt", "get"]
 
@@ -91,7 +91,7 @@ def paper_comparison(summary: dict, result) -> list[Row]:
     rows.append(Row("Beam model", "Table 1 beam, 4 Euler\u2013Bernoulli elements, four "
                     "patch pairs", f"{spec.n_elements} {spec.theory} elements, "
                     f"{len(spec.patches)} patch pairs", same,
-                    ("Same model. " if same else "") + " ".join(_piezo_texts(spec))))
+                    ("Same model. " if same else "") + " ".join(piezo_texts(spec))))
     f = summary.get("natural_frequencies_hz") or []
     rows.append(Row("Natural frequencies", "not reported", fmt(f[:4], 4, "Hz"), None,
                     "Modes 5 and up of a 4-element mesh are mesh artefacts (see mesh "

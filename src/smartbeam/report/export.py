@@ -73,8 +73,13 @@ def _sim(r) -> dict:
             "voltage_limit": r.voltage_limit if math.isfinite(r.voltage_limit) else np.inf}
 
 
+#: names in the exported files of the attributes named differently (the mu bounds' curves)
+_FILE_NAMES = {"upper": "mu_upper", "lower": "mu_lower"}
+
+
 def _curves(obj, names) -> dict:
-    return {n: np.asarray(getattr(obj, n)) for n in names if getattr(obj, n, None) is not None}
+    return {_FILE_NAMES.get(n, n): np.asarray(getattr(obj, n)) for n in names
+            if getattr(obj, n, None) is not None}
 
 
 def mat_data(result) -> dict:
@@ -106,11 +111,11 @@ def mat_data(result) -> dict:
     for name, r in result.robust_stability.items():
         if not isinstance(r, str):
             freq.setdefault(_key(name), {})["robust_stability"] = _curves(
-                r, ("omega", "mu_upper", "mu_lower", "sigma_max"))
+                r, ("omega", "upper", "lower", "sigma_max"))
     for name, r in result.performance.items():
         if not isinstance(r, str):
             freq.setdefault(_key(name), {})["performance"] = _curves(
-                r, ("omega", "nominal", "mu_upper", "mu_lower", "sigma_max"))
+                r, ("omega", "nominal", "upper", "lower", "sigma_max"))
     time = {_key(ld): {_key(c): _sim(o.result) for c, o in per.items()}
             for ld, per in result.loads.items()}
     return {"model": model, "plant": plant, "controllers": ctrls, "frequency": freq,
@@ -176,8 +181,7 @@ def write_netcdf(path, result) -> Path:
                                    np.stack([per[c].result.tip for c in names]), {"units": "m"})
         coords.setdefault("controller", ("controller", names))
         coords.setdefault("node_x", ("node", np.asarray(r0.nodes), {"units": "m"}))
-    for kind, table, names in (("rs", result.robust_stability, ("mu_upper", "mu_lower",
-                                                                "sigma_max")),
+    for kind, table, names in (("rs", result.robust_stability, ("upper", "lower", "sigma_max")),
                                ("sens", result.sensitivity, ("S_max", "S_min", "T_max",
                                                              "T_min", "inv_weight"))):
         for c, obj in table.items():
@@ -186,7 +190,8 @@ def write_netcdf(path, result) -> Path:
             dim = f"omega_{kind}_{_key(c)}"
             coords[dim] = (dim, np.asarray(obj.omega), {"units": "rad/s"})
             for n in names:
-                data[f"{kind}_{_key(c)}_{n}"] = ((dim,), np.asarray(getattr(obj, n)))
+                data[f"{kind}_{_key(c)}_{_FILE_NAMES.get(n, n)}"] = ((dim,),
+                                                               np.asarray(getattr(obj, n)))
     ds = xr.Dataset(data, coords=coords,
                     attrs={"title": "smartbeam study results",
                            "study_hash": str(result.provenance.get("study_hash", ""))})

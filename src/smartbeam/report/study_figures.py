@@ -76,7 +76,7 @@ def _robustness_figures(result):
         return []
     fig, axes = _panels(rs)
     for ax, (name, m) in zip(axes, rs.items(), strict=True):
-        F.plot_mu(m.omega, m.mu_upper, m.mu_lower, m.sigma_max, ax=ax,
+        F.plot_mu(m.omega, m.upper, m.lower, m.sigma_max, ax=ax,
                   title=f"{_NAMES.get(name, name)}: robust stability")
     return [FigureEntry("mu", "robustness", "\u03bc\u0394 upper bound (dashed), lower "
                         "bound (dotted) and the unstructured bound \u03c3\u0304 (solid) of the "
@@ -109,7 +109,7 @@ def _performance_figures(result):
     if perf:
         fig, axes = _panels(perf)
         for ax, (name, p) in zip(axes, perf.items(), strict=True):
-            F.plot_performance(p.omega, p.nominal, p.mu_upper, p.mu_lower, ax=ax, band=band,
+            F.plot_performance(p.omega, p.nominal, p.upper, p.lower, ax=ax, band=band,
                                label=name)
         out.append(FigureEntry("robust_performance", "performance", "Nominal performance "
                                "\u03c3\u0304(w\u209a S) (solid) and the robust-performance "

@@ -32,8 +32,7 @@ import scipy.linalg as sla
 from scipy.optimize import minimize
 
 from ..systems.blocks import ComplexFull, RealRepeated, Structure
-from ._mu_power import _eig_near_one as _inverse_iteration
-from ._mu_power import power_search, verify_perturbation
+from ._mu_power import inverse_iteration, power_search, verify_perturbation
 from ._svd import svd
 
 __all__ = ["lower_bound", "verify_perturbation"]
@@ -118,7 +117,7 @@ def _eig_near_one(M, delta, start=None):
     full eigendecomposition with both eigenvector sets); the full decomposition if that does
     not settle within 12 steps."""
     A = M @ delta
-    ev = None if start is None else _inverse_iteration(A, *start, iters=12, strict=True)
+    ev = None if start is None else inverse_iteration(A, *start, iters=12, strict=True)
     if ev is not None:
         lam, x, y = ev
     else:
@@ -129,7 +128,7 @@ def _eig_near_one(M, delta, start=None):
     return lam, w, x, (x, y)
 
 
-class _Problem:
+class Problem:
     def __init__(self, M, s: Structure):
         self.M, self.s, self.par = M, s, _Param(s)
         self._key, self._val, self._vecs = None, None, None
@@ -196,7 +195,7 @@ class _Problem:
         return np.array(rows)
 
 
-def _polish(prob: _Problem, p: np.ndarray, iters: int = 8):
+def _polish(prob: Problem, p: np.ndarray, iters: int = 8):
     """Newton steps on Im(lambda) = 0, then rescale Delta by the real 1/lambda."""
     for _ in range(iters):
         lam, w, x, _ = _eig_near_one(prob.M, prob.par.delta(p))
@@ -258,7 +257,7 @@ def _seed_points(M, Q, n_eigs: int = 2):
     return [Q / lam[i] for i in order if abs(lam[i]) > 1e-12 * max(1.0, np.abs(lam).max())]
 
 
-def _solve(prob: _Problem, delta0: np.ndarray, maxiter: int):
+def local_search(prob: Problem, delta0: np.ndarray, maxiter: int):
     p0 = prob.par.from_delta(delta0)
     t0 = max(prob.s.delta_norm(prob.par.delta(p0)), 1e-12)
     z0 = np.concatenate([[t0], p0])
@@ -293,7 +292,7 @@ def lower_bound(M: np.ndarray, s: Structure, *, warm: np.ndarray | None = None,
     or after ``patience`` further starts that did not improve the best one (2 when a warm start
     succeeded), or after ``max_starts`` starts."""
     deadline = time.monotonic() + max_time
-    prob = _Problem(M, s)
+    prob = Problem(M, s)
     p_best, p_delta = 0.0, None
     if power and s.has_complex:
         p_best, p_delta, _ = power_search(
@@ -306,7 +305,7 @@ def lower_bound(M: np.ndarray, s: Structure, *, warm: np.ndarray | None = None,
             # nothing at 76 x 76, where it costs 0.1-2 s per frequency
             if polish and (warm is None or M.shape[0] <= _POLISH_MAX):
                 p_best, p_delta = _better(prob, p_best, p_delta,
-                                          _solve(prob, p_delta, maxiter))
+                                          local_search(prob, p_delta, maxiter))
             if warm is not None:
                 return p_best, p_delta
     best, best_delta = _multistart(prob, warm, n_random, maxiter, deadline, seed, target,
@@ -314,7 +313,7 @@ def lower_bound(M: np.ndarray, s: Structure, *, warm: np.ndarray | None = None,
     return (best, best_delta) if best >= p_best else (p_best, p_delta)
 
 
-def _multistart(prob: _Problem, warm, n_random, maxiter, deadline, seed, target, patience,
+def _multistart(prob: Problem, warm, n_random, maxiter, deadline, seed, target, patience,
                 max_starts):
     M, s = prob.M, prob.s
     best, best_delta = 0.0, None
@@ -332,7 +331,7 @@ def _multistart(prob: _Problem, warm, n_random, maxiter, deadline, seed, target,
             patience = min(patience, 2)
         stale += best_delta is not None
         b0 = best
-        best, best_delta = _better(prob, best, best_delta, _solve(prob, d0, maxiter))
+        best, best_delta = _better(prob, best, best_delta, local_search(prob, d0, maxiter))
         if best > b0:
             stale = 0
             if target is not None and best >= target * (1 - 1e-6):
@@ -340,7 +339,7 @@ def _multistart(prob: _Problem, warm, n_random, maxiter, deadline, seed, target,
     return best, best_delta
 
 
-def _better(prob: _Problem, best: float, best_delta, delta):
+def _better(prob: Problem, best: float, best_delta, delta):
     """(lower, delta) of the better of the current best and a verified new ``delta``."""
     if delta is None or not np.all(np.isfinite(delta)):
         return best, best_delta

@@ -125,7 +125,7 @@ class _Blocks:
         return parts
 
 
-def _eig_near_one(A, x, y, iters: int = 8, strict: bool = False):
+def inverse_iteration(A, x, y, iters: int = 8, strict: bool = False):
     """Eigenvalue of A nearest 1 by two-sided inverse iteration from (x, y), stopped when the
     Rayleigh quotient y^* A x / y^* x settles to 1e-15 (at least 2 steps); (lam, x, y).
     ``strict``: None unless it settled within ``iters`` steps."""
@@ -163,7 +163,7 @@ def _refine(M, B: _Blocks, Qr, Qc, lam, a, w, iters: int = 12):
     real_par = [] if B.has_complex else B.real
     for _ in range(iters):
         delta = Dr + Dc
-        ev = _eig_near_one(M @ delta, x, y)
+        ev = inverse_iteration(M @ delta, x, y)
         if ev is None:
             return delta
         lam1, x, y = ev
@@ -184,7 +184,7 @@ def _refine(M, B: _Blocks, Qr, Qc, lam, a, w, iters: int = 12):
         else:
             for i, d in zip(real_par, step, strict=True):
                 Dr[B.rs[i], B.cs[i]] += d * np.eye(B.s.blocks[i].n)
-    ev = _eig_near_one(M @ (Dr + Dc), x, y)
+    ev = inverse_iteration(M @ (Dr + Dc), x, y)
     if ev is None or abs(ev[0].imag) > 1e-10 * abs(ev[0]) or ev[0].real == 0:
         return None
     return (Dr + Dc) / ev[0].real
@@ -288,7 +288,7 @@ def _warm_start(M, B: _Blocks, delta):
     parts = B.from_delta(delta)
     A = M @ delta
     U, _, Vh = svd(np.eye(A.shape[0]) - A)
-    ev = _eig_near_one(A, Vh[-1].conj(), U[:, -1], 2)
+    ev = inverse_iteration(A, Vh[-1].conj(), U[:, -1], 2)
     if ev is None:
         return None
     _, a, y = ev

@@ -250,11 +250,11 @@ def _outcome(k: int, best, best_delta, any_cands: bool, ambiguous: bool, grid):
 
 def _refine(M, s: Structure, d):
     """Local constrained search of :mod:`._mu_lower` from ``d``; the better verified one."""
-    from ._mu_lower import _Problem, _solve
+    from ._mu_lower import Problem, local_search
 
-    prob = _Problem(M, s)
+    prob = Problem(M, s)
     try:
-        d2 = _solve(prob, d, 100)
+        d2 = local_search(prob, d, 100)
     except (np.linalg.LinAlgError, ValueError):
         d2 = None
     if d2 is None or not np.all(np.isfinite(d2)):

@@ -26,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._moved import renamed
 from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num, percent
 from .._threads import with_blas_threads
 from ..errors import ConfigError
@@ -69,11 +70,12 @@ class StabilityMargin(SummaryRepr):
     robustly_stable : bool or None
         True if margin lower > 1 (stable on the whole box), False if margin upper <= 1 (a
         destabilizing set lies in the box), None if the bounds straddle 1.
-    omega, mu_upper, mu_lower, sigma_max : ndarray
+    omega, upper, lower, sigma_max : ndarray
         The curves of the paper's Figure 18 (rad/s; sigma_max = the unstructured bound
         :math:`\\bar\\sigma(M_\\Delta)` with the balanced factorization). Without
-        ``full_curves`` the bounds are tight near the peak only: elsewhere mu_upper is a
-        cheaper certified bound and mu_lower is 0 (not computed).
+        ``full_curves`` the bounds are tight near the peak only: elsewhere upper is a
+        cheaper certified bound and lower is 0 (not computed). ``mu_upper`` and ``mu_lower``
+        are deprecated aliases.
     peak_upper, peak_lower, peak_frequency, sigma_peak : float
     verification : dict
         ``pole_distance`` = min over closed-loop poles of the rebuilt model of
@@ -91,8 +93,8 @@ class StabilityMargin(SummaryRepr):
     physical: bool | None
     robustly_stable: bool | None
     omega: np.ndarray
-    mu_upper: np.ndarray
-    mu_lower: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
     sigma_max: np.ndarray
     peak_upper: float
     peak_lower: float
@@ -101,6 +103,9 @@ class StabilityMargin(SummaryRepr):
     verification: dict
     notes: tuple
     elapsed: float
+
+    mu_upper = renamed("upper", "mu_upper")
+    mu_lower = renamed("lower", "mu_lower")
 
     def _summary(self) -> Summary:
         lo, hi = (float(x) for x in self.margin)
@@ -129,7 +134,7 @@ class StabilityMargin(SummaryRepr):
         s.row("mu peak", f"upper {num(self.peak_upper)}, lower {num(self.peak_lower)} at "
                          f"{num(self.peak_frequency)} rad/s; sigma_max {num(self.sigma_peak)}")
         s.row("omega", array_text(self.omega, mode="range", unit="rad/s"))
-        for name in ("mu_upper", "mu_lower", "sigma_max"):
+        for name in ("upper", "lower", "sigma_max"):
             s.row(name, array_text(getattr(self, name), self.omega))
         v = self.verification or {}
         if "pole_distance" in v:
@@ -228,7 +233,7 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
     full_curves : bool
         Compute tight upper and lower bounds at every frequency (the curves of Figure 18).
         By default :func:`~smartbeam.mu_response` makes the bounds tight near the peak only;
-        elsewhere ``mu_upper`` is a cheaper certified bound and ``mu_lower`` is 0.
+        elsewhere ``upper`` is a cheaper certified bound and ``lower`` is 0.
     refine : bool
         Golden-section refinement between grid points of the upper-bound peak (for a given
         ``omega``) and of the lower-bound peak (the destabilizing perturbation).
@@ -320,7 +325,7 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
     return StabilityMargin(
         margin=(float(lo_margin), float(up_margin)), critical_frequency=sw.critical_frequency,
         destabilizing=dest, destabilizing_percent=pct, physical=phys, robustly_stable=robust,
-        omega=sw.omega, mu_upper=sw.upper, mu_lower=sw.lower, sigma_max=sw.sigma,
+        omega=sw.omega, upper=sw.upper, lower=sw.lower, sigma_max=sw.sigma,
         peak_upper=sw.peak_upper, peak_lower=sw.peak_lower, peak_frequency=sw.peak_frequency,
         sigma_peak=sw.sigma_peak, verification=ver, notes=tuple(notes),
         elapsed=time.monotonic() - t0)

@@ -27,7 +27,7 @@ from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matri
 from ._square import square_form
 from ._svd import norm2
 
-__all__ = ["MuBounds", "MuScalings", "mussv"]
+__all__ = ["MuBounds", "MuScalings", "mussv", "solve", "recertify"]
 
 CERT_TOL = 1e-9   # certificate: lambda_max(LMI, D_right) <= CERT_TOL * sigma_max(M)^2
 _INFLATE = 1.0 + 1e-10
@@ -255,15 +255,34 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
           rtol: float = 1e-3, max_time: float = 60.0, seed: int = 0, full: bool = True,
           target: float = 0.0, lower_budget: int | None = None,
           max_newton: int = 300, lower_polish: bool = True) -> MuBounds:
-    """:func:`mussv` with the stage controls used by the sweeps.
+    """:func:`mussv` with the stage controls: the staged solver of the mu sweeps.
 
-    ``full``: also optimize full Hermitian scalings on repeated blocks (after the diagonal
-    ones); ``target``: stop improving the upper bound once it is below ``target`` (original
-    units; e.g. the peak found so far in a sweep); ``lower_budget``: number of starting points
-    of the lower-bound search (None: all); ``max_newton``: Newton-step budget of each stage
-    of the upper-bound optimization; ``lower_polish``: refine the power iteration's
-    perturbation by a local constrained search (off in golden-section searches, which polish
-    their final point only).
+    The frequency sweeps (:func:`~smartbeam.mu_response`, :func:`~smartbeam.robstab`,
+    :func:`~smartbeam.robust_performance`) call this at each frequency to spend effort where
+    the peak can be: cheap diagonal scalings first, full Hermitian ones and the lower-bound
+    search only where needed.
+
+    Parameters
+    ----------
+    M, blocks, upper, lower, warm_start, rtol, max_time, seed
+        As for :func:`mussv`.
+    full : bool
+        Also optimize full Hermitian scalings on repeated blocks (after the diagonal ones).
+    target : float
+        Stop improving the upper bound once it is below ``target`` (original units; e.g. the
+        peak found so far in a sweep).
+    lower_budget : int or None
+        Number of starting points of the lower-bound search (None: all).
+    max_newton : int
+        Newton-step budget of each stage of the upper-bound optimization.
+    lower_polish : bool
+        Refine the power iteration's perturbation by a local constrained search (off in
+        golden-section searches, which polish their final point only).
+
+    Returns
+    -------
+    MuBounds
+        Certified upper bound, verified lower bound.
     """
     s = as_structure(blocks)
     M = s.check_matrix(M)
@@ -367,8 +386,26 @@ def _check_options(s: Structure, warm_start, rtol, max_time, seed):
 
 
 def recertify(M, s: Structure, bounds: MuBounds) -> MuBounds | None:
-    """Upper bound of ``mu(M)`` certified by the scalings of another result (e.g. at a nearby
-    frequency); None if they certify nothing below sigma_max(M). ``lower`` is 0."""
+    """Re-certification with another point's scalings: an upper bound on ``mu(M)``.
+
+    The sweeps use it to carry the scalings of one frequency to its neighbours (one
+    generalized eigenvalue problem instead of a solve).
+
+    Parameters
+    ----------
+    M : (m, n) array_like
+        The matrix.
+    s : Structure
+        Its block structure (that of ``bounds``).
+    bounds : MuBounds
+        A result of :func:`solve` or :func:`mussv`, e.g. at a nearby frequency.
+
+    Returns
+    -------
+    MuBounds or None
+        Upper bound certified by the scalings of ``bounds`` (``lower`` is 0, no
+        perturbation); None if they certify nothing below sigma_max(M).
+    """
     st = bounds._state[0]
     M = s.check_matrix(M)
     smax = norm2(M)

@@ -14,6 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._moved import renamed
 from .._summary_repr import Summary, SummaryRepr, array_text, num, structure_text
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError, ConvergenceError
@@ -28,7 +29,10 @@ __all__ = ["MuResponse", "mu_response", "auto_grid"]
 
 @dataclass(frozen=True, eq=False, repr=False)
 class MuResponse(SummaryRepr):
-    """mu bounds over frequency (rad/s); each point is a verified :class:`MuBounds`."""
+    """mu bounds over frequency (rad/s); each point is a verified :class:`MuBounds`.
+
+    ``peak_lower_frequency`` is a deprecated alias of ``critical_frequency``.
+    """
 
     omega: np.ndarray
     upper: np.ndarray
@@ -36,9 +40,11 @@ class MuResponse(SummaryRepr):
     peak_upper: float
     peak_lower: float
     peak_frequency: float       # where the upper bound peaks (rad/s)
-    peak_lower_frequency: float
+    critical_frequency: float   # where the lower bound peaks (rad/s)
     peak_bounds: MuBounds       # the bounds (with certificate and perturbation) at the peak
     elapsed: float              # wall time in seconds
+
+    peak_lower_frequency = renamed("critical_frequency", "peak_lower_frequency")
 
     def _summary(self) -> Summary:
         s = Summary(f"MuResponse: peak mu in [{num(self.peak_lower)}, {num(self.peak_upper)}] "
@@ -46,7 +52,7 @@ class MuResponse(SummaryRepr):
         s.row("omega", array_text(self.omega, mode="range", unit="rad/s"))
         s.row("upper", array_text(self.upper, self.omega))
         s.row("lower", array_text(self.lower, self.omega))
-        s.row("peak_lower_frequency", f"{num(self.peak_lower_frequency)} rad/s")
+        s.row("critical_frequency", f"{num(self.critical_frequency)} rad/s")
         b = self.peak_bounds
         if b is not None:
             s.row("peak_bounds", f"MuBounds [{num(b.lower)}, {num(b.upper)}], "

@@ -30,7 +30,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._moved import moved
+from .._moved import moved, renamed
 from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num
 from .._threads import with_blas_threads
 from ..errors import ConfigError
@@ -57,10 +57,10 @@ class RobustPerformance(SummaryRepr):
     omega : ndarray
     nominal : ndarray
         :math:`\\bar\\sigma(w_p S(j\\omega))`, nominal performance.
-    mu_upper, mu_lower : ndarray
+    upper, lower : ndarray
         Bounds on the robust-performance mu (tight near the peak; with a state-space weight
         and without ``full_curves``, elsewhere a cheaper certified upper bound and
-        lower = 0, not computed).
+        lower = 0, not computed). ``mu_upper`` and ``mu_lower`` are deprecated aliases.
     sigma_max : ndarray
         :math:`\\bar\\sigma(N(j\\omega))`, the unstructured bound.
     nominal_peak, nominal_peak_frequency : float
@@ -83,8 +83,8 @@ class RobustPerformance(SummaryRepr):
 
     omega: np.ndarray
     nominal: np.ndarray
-    mu_upper: np.ndarray
-    mu_lower: np.ndarray
+    upper: np.ndarray
+    lower: np.ndarray
     sigma_max: np.ndarray
     nominal_peak: float
     nominal_peak_frequency: float
@@ -98,6 +98,9 @@ class RobustPerformance(SummaryRepr):
     nominal_performance: bool
     notes: tuple
     elapsed: float
+
+    mu_upper = renamed("upper", "mu_upper")
+    mu_lower = renamed("lower", "mu_lower")
 
     def _summary(self) -> Summary:
         rp = {True: "robust performance holds", False: "robust performance does NOT hold",
@@ -114,14 +117,14 @@ class RobustPerformance(SummaryRepr):
             s.row(f"band {num(self.band[0])}..{num(self.band[1])} rad/s",
                   ", ".join(f"{k} {num(v)}" for k, v in b.items()))
         s.row("omega", array_text(self.omega, mode="range", unit="rad/s"))
-        for name in ("nominal", "mu_upper", "mu_lower", "sigma_max"):
+        for name in ("nominal", "upper", "lower", "sigma_max"):
             s.row(name, array_text(getattr(self, name), self.omega))
         notes_rows(s, self.notes)
         s.row("elapsed", f"{self.elapsed:.3g} s")
         return s
 
 
-def _weight(weight):
+def weight_parts(weight):
     """('ss', arrays) for a SISO LTI weight or a number, ('fun', callable) for a callable."""
     if isinstance(weight, int | float | np.floating) and not isinstance(weight, bool):
         w = float(weight)
@@ -202,7 +205,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
     full_curves : bool
         Compute tight upper and lower bounds at every frequency (the curves of Figure 18).
         By default :func:`~smartbeam.mu_response` makes the bounds tight near the peak only;
-        elsewhere ``mu_upper`` is a cheaper certified bound and ``mu_lower`` is 0.
+        elsewhere ``upper`` is a cheaper certified bound and ``lower`` is 0.
     refine : bool
         Golden-section refinement of the mu peaks between grid points.
 
@@ -219,7 +222,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
     >>> r = sb.robust_performance(up, 5.0 * np.eye(4), paper_weight(), omega=[20.8])
     >>> round(r.nominal_peak, 3), r.nominal_performance    # S(0) = I and |w_p(0)| = 1000
     (1000.0, False)
-    >>> r.omega.tolist(), np.round(r.mu_upper, 2).tolist(), r.robust_performance
+    >>> r.omega.tolist(), np.round(r.upper, 2).tolist(), r.robust_performance
     ([0.0, 20.8], [1000.0, 0.28], False)
 
     References
@@ -232,7 +235,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
     if not isinstance(up, UncertainPlant):
         raise ConfigError("uncertain_plant", type(up).__name__,
                           "must be an UncertainPlant (sb.uncertain_plant)")
-    kind, W = _weight(weight)
+    kind, W = weight_parts(weight)
     k = controller_arrays(controller, up.ny, up.nu)
     nd, ny = up.n_delta, up.ny
     N0 = lft_arrays(_sensitivity_plant(up), (k.A, k.B, k.C, k.D), nu=up.nu, ny=up.ny)
@@ -291,12 +294,15 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
              "e_p = w_p (y + d), nominally e_p = w_p S d with S = (I - G K)^-1 "
              "(positive feedback u = K y)")
     return RobustPerformance(
-        omega=sw.omega, nominal=nominal, mu_upper=sw.upper, mu_lower=sw.lower,
+        omega=sw.omega, nominal=nominal, upper=sw.upper, lower=sw.lower,
         sigma_max=sw.sigma, nominal_peak=float(npk), nominal_peak_frequency=float(nf),
         peak_upper=sw.peak_upper, peak_lower=sw.peak_lower, peak_frequency=sw.peak_frequency,
         sigma_peak=sw.sigma_peak, band=band, band_peaks=band_peaks, robust_performance=rp,
         nominal_performance=bool(npk < 1), notes=notes, elapsed=time.monotonic() - t0)
 
+
+
+_weight = weight_parts   # the old private name (tests, benchmarks)
 
 # deprecated old home of paper_weight (paper data: smartbeam.beam.paper)
 __getattr__ = moved(__name__, {"paper_weight": "smartbeam.beam.paper"})

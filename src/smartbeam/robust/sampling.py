@@ -29,7 +29,7 @@ from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import CHANNELS, UncertainPlant
 from ._svd import svd
-from .performance import _weight
+from .performance import weight_parts
 
 __all__ = ["SampledRobustness", "sample_robustness"]
 
@@ -150,7 +150,7 @@ def _weight_response(weight):
     if weight is None:
         return None
 
-    kind, W = _weight(weight)
+    kind, W = weight_parts(weight)
     if kind == "ss":
         return lambda w: np.abs(freqresp(W, w)[0, 0])
     return lambda w: np.abs(np.asarray(W(1j * w), dtype=complex).reshape(-1))

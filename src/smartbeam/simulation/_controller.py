@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..errors import ConfigError
-from ..systems._ss import _system_of, held_system
+from ..systems._ss import held_system, system_of
 
 __all__ = ["ControllerArrays", "controller_arrays"]
 
@@ -74,7 +74,7 @@ def controller_arrays(K, plant, name: str = "controller") -> ControllerArrays | 
     """Plain arrays of ``K`` in the plant's signal order, or None for no controller."""
     if K is None:
         return None
-    K = _system_of(K)           # an H2Result / HinfResult: its controller, not built
+    K = system_of(K)           # an H2Result / HinfResult: its controller, not built
     ny, nu = plant.ny, plant.nu
     psys = held_system(plant, "sys")
     y_names = list(psys.output_labels[-ny:])

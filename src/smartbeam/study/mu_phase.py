@@ -20,7 +20,7 @@ from concurrent.futures import ProcessPoolExecutor
 from .._cores import one_blas_thread, usable_cores
 from ..errors import SmartBeamError
 from ..robust import margins, performance, sampling
-from ..robust.performance import _weight as _weight_parts
+from ..robust.performance import weight_parts
 from ..systems._ss import as_arrays
 from ..systems.uncertain import uncertain_plant
 
@@ -194,7 +194,7 @@ def _shippable_weight(weight):
     """The weight as picklable arrays (a python-control weight would make every worker import
     python-control, and with it matplotlib); a callable as it is."""
     try:
-        kind, W = _weight_parts(weight)
+        kind, W = weight_parts(weight)
     except SmartBeamError:          # reported by each robust-performance task, as before
         return weight
     return W if kind == "ss" else weight

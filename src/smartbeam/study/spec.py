@@ -15,7 +15,7 @@ from typing import Literal
 
 from ..beam.assembly import assemble
 from ..beam.paper import PAPER_TABLE_1, paper_beam
-from ..beam.spec import ModalDamping, SmartBeam, _number
+from ..beam.spec import ModalDamping, SmartBeam, check_number
 from ..errors import ConfigError
 from ..simulation.loads import Impulse, PeriodicImpulse, Sinusoid, WhiteNoise
 
@@ -39,7 +39,7 @@ class Uncertainty:
 
     def __post_init__(self):
         for k in ("mass", "damping", "stiffness"):
-            v = _number(f"uncertainty.{k}", getattr(self, k), allow_zero=True)
+            v = check_number(f"uncertainty.{k}", getattr(self, k), allow_zero=True)
             if v >= 1.0:
                 raise ConfigError(f"uncertainty.{k}", v, "must be a fraction in [0, 1) "
                                   "(0.1 means +-10 %)")
@@ -68,10 +68,10 @@ class Weights:
         if self.performance not in ("vibration", "paper"):
             raise ConfigError("weights.performance", self.performance,
                               'must be "vibration" or "paper"')
-        _number("weights.performance_gain", self.performance_gain)
-        _number("weights.performance_damping", self.performance_damping)
-        _number("weights.voltage_weight", self.voltage_weight, unit="m/V")
-        _number("weights.sensor_noise", self.sensor_noise, unit="V")
+        check_number("weights.performance_gain", self.performance_gain)
+        check_number("weights.performance_damping", self.performance_damping)
+        check_number("weights.voltage_weight", self.voltage_weight, unit="m/V")
+        check_number("weights.sensor_noise", self.sensor_noise, unit="V")
 
 
 @dataclass(frozen=True)
@@ -102,10 +102,10 @@ class HinfDesign:
     def __post_init__(self):
         if self.setup not in ("nominal", "robust"):
             raise ConfigError("hinf.setup", self.setup, 'must be "nominal" or "robust"')
-        b = _number("hinf.backoff", self.backoff)
+        b = check_number("hinf.backoff", self.backoff)
         if b < 1.0:
             raise ConfigError("hinf.backoff", self.backoff, "must be >= 1 (1 = optimal)")
-        r = _number("hinf.rtol", self.rtol)
+        r = check_number("hinf.rtol", self.rtol)
         if not 1e-10 <= r <= 0.1:
             raise ConfigError("hinf.rtol", self.rtol, "must be in [1e-10, 0.1]")
 
@@ -124,7 +124,7 @@ class DVFDesign:
     gain: float = 20.0
 
     def __post_init__(self):
-        _number("dvf.gain", self.gain, allow_zero=True, unit="V/V")
+        check_number("dvf.gain", self.gain, allow_zero=True, unit="V/V")
 
 
 @dataclass(frozen=True)
@@ -183,7 +183,7 @@ class Analysis:
     convergence_elements: tuple[int, ...] = (4, 8, 16, 32, 64)
 
     def __post_init__(self):
-        lo, hi = (_number(f"analysis.band_rad_s[{i}]", v)
+        lo, hi = (check_number(f"analysis.band_rad_s[{i}]", v)
                   for i, v in enumerate(self.band_rad_s))
         if not lo < hi:
             raise ConfigError("analysis.band_rad_s", self.band_rad_s,
@@ -192,14 +192,14 @@ class Analysis:
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
                 raise ConfigError(f"analysis.{k}", v, "must be a positive integer")
-        _number("analysis.t_end", self.t_end, unit="s")
+        check_number("analysis.t_end", self.t_end, unit="s")
         if self.dt is not None:
-            _number("analysis.dt", self.dt, unit="s")
+            check_number("analysis.dt", self.dt, unit="s")
             if self.dt >= self.t_end:
                 raise ConfigError("analysis.dt", self.dt,
                                   f"must be < analysis.t_end = {self.t_end}")
-        _number("analysis.voltage_limit", self.voltage_limit, unit="V")
-        _number("analysis.mu_time_limit", self.mu_time_limit, unit="s")
+        check_number("analysis.voltage_limit", self.voltage_limit, unit="V")
+        check_number("analysis.mu_time_limit", self.mu_time_limit, unit="s")
         for i, n in enumerate(self.convergence_elements):
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
                 raise ConfigError(f"analysis.convergence_elements[{i}]", n, "must be >= 1")
@@ -303,7 +303,7 @@ def _damping_text(d) -> str:
     return f"Damping: Rayleigh, {on} (the paper gives no damping)."
 
 
-def _piezo_texts(beam) -> list[str]:
+def piezo_texts(beam) -> list[str]:
     out = []
     if beam.piezo is not None and beam.patches:
         widths = sorted({p.width for p in beam.patches})
@@ -409,7 +409,7 @@ def _assumption_texts(study: Study) -> tuple[str, ...]:
     b, u, a = study.beam, study.uncertainty, study.analysis
     out = [_damping_text(b.damping),
            f"Sensor: current amplifier gain G_S = {_g(b.sensor_gain)} V/A (not in the paper).",
-           *_piezo_texts(b),
+           *piezo_texts(b),
            f"Uncertainty: +-{_pct(u.mass)} mass, +-{_pct(u.damping)} damping, "
            f"+-{_pct(u.stiffness)} stiffness (the paper gives no values).",
            *_design_texts(study)]

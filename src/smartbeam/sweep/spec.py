@@ -33,7 +33,7 @@ from functools import cached_property
 
 from ..errors import ConfigError
 from ..io.config import read_toml
-from ..io.study_config import _LOAD_FIELDS, StudyFile, study_from_dict, study_to_dict
+from ..io.study_config import LOAD_FIELDS, StudyFile, study_from_dict, study_to_dict
 from .placement import Placement
 
 __all__ = ["Placement", "SweepSpec", "sweep_from_dict", "load_sweep", "MAX_POINTS"]
@@ -70,7 +70,7 @@ def _known_paths(full: dict) -> list[str]:
     paths = [f"{t}.{k}" for t, keys in _tables().items() if t != "patches" for k in keys]
     paths += ["patches"] + [f"patches[{i}]{s}" for i in range(len(full["patches"]))
                             for s in ("", ".start", ".end", ".width", ".thickness")]
-    paths += [f"loads.{n}.{k}" for n, t in full["loads"].items() for k in _LOAD_FIELDS[t["kind"]]]
+    paths += [f"loads.{n}.{k}" for n, t in full["loads"].items() for k in LOAD_FIELDS[t["kind"]]]
     return sorted(paths)
 
 

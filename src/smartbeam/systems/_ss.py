@@ -166,7 +166,7 @@ def held_system(obj, name: str):
     return getattr(obj, name)
 
 
-def _system_of(sys):
+def system_of(sys):
     """The state-space object (or recipe) of a GeneralizedPlant, UncertainPlant, H2Result or
     HinfResult (its controller), without building it; else ``sys`` itself."""
     field = getattr(type(sys), "_system_field", None)
@@ -186,7 +186,7 @@ def as_arrays(sys, name: str = "sys") -> StateSpaceArrays:
     ConfigError
         If the matrices have inconsistent shapes.
     """
-    s = _system_of(sys)
+    s = system_of(sys)
     if isinstance(s, tuple | list) and len(s) == 4:
         A, B, C, D = s
     elif all(hasattr(s, k) for k in "ABCD"):

@@ -63,7 +63,7 @@ def _rcond(V):
     return (float(rcond) if info == 0 else 0.0), (lu, piv)
 
 
-class _Evaluator:
+class Evaluator:
     """Factor ``A`` once, then evaluate :math:`G(j\\omega)` at any frequencies."""
 
     def __init__(self, A, B, C, D, method: str = "auto"):
@@ -203,6 +203,9 @@ class _Evaluator:
         return out
 
 
+
+_Evaluator = Evaluator   # the old private name (tests)
+
 def _omega(omega) -> np.ndarray:
     w = np.atleast_1d(np.asarray(omega, dtype=float))
     if w.ndim != 1:
@@ -269,7 +272,7 @@ def freqresp(sys, omega, method: str = "auto", refine: int | None = None) -> np.
     w = _omega(omega)
     if refine is not None and not (isinstance(refine, int | np.integer) and 0 <= refine <= 10):
         raise ConfigError("refine", refine, "must be None or an integer in 0..10")
-    ev = _Evaluator(s.A, s.B, s.C, s.D, method)
+    ev = Evaluator(s.A, s.B, s.C, s.D, method)
     return ev(w, ev.default_refine() if refine is None else refine)
 
 

@@ -32,7 +32,7 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError
-from ._ss import SystemRecipe, _system_of, as_arrays, recipe
+from ._ss import SystemRecipe, as_arrays, recipe, system_of
 
 __all__ = ["lft", "star", "lft_arrays"]
 
@@ -65,7 +65,7 @@ def _labels(s, attr):
 
 def _parts(x, name: str) -> _Sys:
     """Normalize a system or a constant matrix."""
-    x = _system_of(x)
+    x = system_of(x)
     if hasattr(x, "num") and hasattr(x, "den"):      # control.TransferFunction
         import control
 

@@ -29,7 +29,7 @@ import scipy.linalg as sla
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError, ConvergenceError
 from ._ss import as_arrays
-from .freqresp import _Evaluator
+from .freqresp import Evaluator
 
 __all__ = ["hinfnorm", "h2norm"]
 
@@ -298,7 +298,7 @@ def hinfnorm(sys, rtol: float = 1e-6, *, max_iter: int = 50,
     s = as_arrays(sys)
     if s.nstates == 0 or s.D.size == 0:
         return (float(np.linalg.norm(s.D, 2)) if s.D.size else 0.0), 0.0
-    ev = _Evaluator(s.A, s.B, s.C, s.D)
+    ev = Evaluator(s.A, s.B, s.C, s.D)
     A, B, C = ev.balanced
     stable, w_crit = _stability(ev.poles, A)
     if not stable:
@@ -393,7 +393,7 @@ def h2norm(sys) -> float:
         return np.inf
     if s.nstates == 0 or s.D.size == 0:
         return 0.0
-    ev = _Evaluator(s.A, s.B, s.C, s.D)
+    ev = Evaluator(s.A, s.B, s.C, s.D)
     A, B, C = ev.balanced
     if not _stability(ev.poles, A)[0]:
         return np.inf
