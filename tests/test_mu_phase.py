@@ -28,7 +28,7 @@ def test_workers_do_not_change_the_numbers():
     assert not errors
     (rs1, s1, p1), (rs2, s2, p2) = serial, pooled
     assert rs1["H2"].margin == rs2["H2"].margin
-    assert np.array_equal(rs1["H2"].mu_upper, rs2["H2"].mu_upper)
+    assert np.array_equal(rs1["H2"].upper, rs2["H2"].upper)
     assert (p1["H2"].peak_lower, p1["H2"].peak_upper) == (p2["H2"].peak_lower,
                                                           p2["H2"].peak_upper)
     assert s1["H2"].worst_stability == s2["H2"].worst_stability

@@ -76,7 +76,7 @@ def test_stability_margin(margin):
     lo, hi = margin.margin
     text = check(margin, f"[{_g(lo)}, {_g(hi)}]", f"{100 * lo:.4g} %", f"{100 * hi:.4g} %",
                  _g(margin.critical_frequency), "(verified)", "stiffness", "rad/s",
-                 f"array({margin.mu_upper.size},) peak")
+                 f"array({margin.upper.size},) peak")
     assert "robustly stable" in text.splitlines()[0]
 
 

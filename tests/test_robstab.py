@@ -142,10 +142,10 @@ def test_figure_18_curves_bracket_the_exact_mu(one_mode, one_mode_margin):
     m = one_mode_margin
     assert m.omega[0] == 0.0 and np.all(np.diff(m.omega) > 0)
     exact = np.array([1 / exact_size(model, params, w) for w in m.omega[1:]])
-    assert np.all(m.mu_upper[1:] >= exact * (1 - 1e-6))
-    assert np.all(m.mu_lower[1:] >= 0.98 * exact) and np.all(m.mu_lower[1:] <= exact * (1 + 1e-9))
-    assert m.mu_upper[0] == pytest.approx(BOX.stiffness, rel=1e-6)   # k' = 0 at w = 0
-    assert np.all(m.mu_upper <= m.sigma_max * (1 + 1e-6))
+    assert np.all(m.upper[1:] >= exact * (1 - 1e-6))
+    assert np.all(m.lower[1:] >= 0.98 * exact) and np.all(m.lower[1:] <= exact * (1 + 1e-9))
+    assert m.upper[0] == pytest.approx(BOX.stiffness, rel=1e-6)   # k' = 0 at w = 0
+    assert np.all(m.upper <= m.sigma_max * (1 + 1e-6))
     assert m.sigma_peak >= m.peak_upper
     assert any("design model" in n for n in m.notes)
 

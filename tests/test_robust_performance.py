@@ -40,7 +40,7 @@ def test_paper_weight_forces_a_nominal_peak_of_1000(one_mode):
     up = sb.uncertain_plant(model, sb.ParametricUncertainty(stiffness=0.1))
     r = sb.robust_performance(up, K, paper_weight(), omega=[1.0], band_rad_s=(0.5, 10.0))
     assert r.nominal_peak >= 1000 * (1 - 1e-9) and r.nominal_peak_frequency < 1e-3
-    assert r.mu_upper[0] == pytest.approx(1000, rel=1e-6) and r.peak_upper >= 1000
+    assert r.upper[0] == pytest.approx(1000, rel=1e-6) and r.peak_upper >= 1000
     assert r.nominal_performance is False and r.robust_performance is False
     wp = np.abs(sb.freqresp(paper_weight(), r.omega)[0, 0])
     assert_allclose(r.nominal, wp * _smax(_sensitivity(up.nominal, K, r.omega)), rtol=1e-9)
@@ -69,14 +69,14 @@ def test_mu_bounds_every_sampled_weighted_sensitivity(one_mode, small_box_rp):
     worst = np.zeros(w.size)
     for d in np.vstack([verts, rng.uniform(-1, 1, (300, 3))]):
         worst = np.maximum(worst, 0.3 * _smax(_sensitivity(up.at(*d), K, w)))
-    assert np.all(worst <= r.mu_upper[1:] * (1 + 1e-9))
+    assert np.all(worst <= r.upper[1:] * (1 + 1e-9))
 
 
 def test_bounds_are_ordered_and_dominate_nominal_performance(small_box_rp):
     r = small_box_rp
-    assert np.all(r.mu_lower <= r.mu_upper * (1 + 1e-9))
-    assert np.all(r.nominal <= r.mu_upper * (1 + 1e-9))       # Delta = 0 is in the box
-    assert np.all(r.mu_upper <= r.sigma_max * (1 + 1e-6))
+    assert np.all(r.lower <= r.upper * (1 + 1e-9))
+    assert np.all(r.nominal <= r.upper * (1 + 1e-9))       # Delta = 0 is in the box
+    assert np.all(r.upper <= r.sigma_max * (1 + 1e-6))
     assert r.nominal_peak <= r.peak_upper and r.sigma_peak >= r.peak_upper
 
 
@@ -88,7 +88,7 @@ def test_callable_weight_gives_the_same_curves(one_mode, small_box_rp):
     k = [0, 3]
     assert_allclose(r.nominal, ref.nominal[k], rtol=1e-12)
     assert_allclose(r.sigma_max, ref.sigma_max[k], rtol=1e-12)
-    assert_allclose(r.mu_upper, ref.mu_upper[k], rtol=2e-3)
+    assert_allclose(r.upper, ref.upper[k], rtol=2e-3)
     assert_allclose(r.peak_upper, ref.peak_upper, rtol=2e-3)
 
 

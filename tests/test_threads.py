@@ -24,7 +24,7 @@ model = sb.assemble(sb.paper_beam()).reduced(2)
 up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3, stiffness=0.1))
 m = sb.robstab(up, sb.h2syn(sb.plant(model)).K)
 print(json.dumps([repr(x) for x in (*m.margin, m.critical_frequency, m.peak_upper,
-                                    float(m.mu_upper.sum()))]))
+                                    float(m.upper.sum()))]))
 """
 
 

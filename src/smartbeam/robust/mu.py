@@ -28,7 +28,7 @@ from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matri
 from ._square import square_form
 from ._svd import norm2
 
-__all__ = ["MuBounds", "MuScalings", "mussv"]
+__all__ = ["MuBounds", "MuScalings", "mussv", "solve", "recertify"]
 
 CERT_TOL = 1e-9   # certificate: lambda_max(LMI, D_right) <= CERT_TOL * sigma_max(M)^2
 _INFLATE = 1.0 + 1e-10
@@ -249,15 +249,34 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
           rtol: float = 1e-3, max_time: float = 60.0, seed: int = 0, full: bool = True,
           target: float = 0.0, lower_budget: int | None = None,
           max_newton: int = 300, lower_polish: bool = True) -> MuBounds:
-    """:func:`mussv` with the stage controls used by the sweeps.
+    """:func:`mussv` with the stage controls: the staged solver of the mu sweeps.
 
-    ``full``: also optimize full Hermitian scalings on repeated blocks (after the diagonal
-    ones); ``target``: stop improving the upper bound once it is below ``target`` (original
-    units; e.g. the peak found so far in a sweep); ``lower_budget``: number of starting points
-    of the lower-bound search (None: all); ``max_newton``: Newton-step budget of each stage
-    of the upper-bound optimization; ``lower_polish``: refine the power iteration's
-    perturbation by a local constrained search (off in golden-section searches, which polish
-    their final point only).
+    The frequency sweeps (:func:`~smartbeam.mu_response`, :func:`~smartbeam.robstab`,
+    :func:`~smartbeam.robust_performance`) call this at each frequency to spend effort where
+    the peak can be: cheap diagonal scalings first, full Hermitian ones and the lower-bound
+    search only where needed.
+
+    Parameters
+    ----------
+    M, blocks, upper, lower, warm_start, rtol, max_time, seed
+        As for :func:`mussv`.
+    full : bool
+        Also optimize full Hermitian scalings on repeated blocks (after the diagonal ones).
+    target : float
+        Stop improving the upper bound once it is below ``target`` (original units; e.g. the
+        peak found so far in a sweep).
+    lower_budget : int or None
+        Number of starting points of the lower-bound search (None: all).
+    max_newton : int
+        Newton-step budget of each stage of the upper-bound optimization.
+    lower_polish : bool
+        Refine the power iteration's perturbation by a local constrained search (off in
+        golden-section searches, which polish their final point only).
+
+    Returns
+    -------
+    MuBounds
+        Certified upper bound, verified lower bound.
     """
     s = as_structure(blocks)
     M = s.check_matrix(M)
@@ -273,20 +292,8 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     t0 = time.monotonic()
     lo, delta, small = 0.0, None, None
     if lower:
-        closed = _closed_form_lower(Mn, s)
-        if closed is None:
-            # two or three real scalars: exact edges / face scan (docs/mu.md)
-            small = real_search(Mn, s)
-        if small is not None and small.status != "unresolved":
-            found = (small.lower, small.delta)
-        else:
-            found = closed if closed is not None else lower_bound(
-                Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
-                polish=lower_polish)
-        if found[1] is not None and found[0] > 1e-9:
-            d = np.asarray(found[1], dtype=complex) / smax
-            if verify_perturbation(M, d):
-                lo, delta = 1.0 / s.delta_norm(d), d
+        lo, delta, small = _lower(M, Mn, s, smax, wdelta, seed, max_time, lower_budget,
+                                  lower_polish)
     if upper:
         closed = _closed_form_upper(M, s, smax)
         if closed is not None:
@@ -310,21 +317,48 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
         beta = smax * _INFLATE
     beta = max(beta, lo)
     if small is not None:
-        if small.status == "zero" and upper and beta > 0:
-            beta = 0.0
-            method += ("; upper 0 by the exact test (the scalings do not certify it): "
-                       + small.detail)
-        elif small.status == "zero":
-            method += ("; mu = 0 also by the exact test: " if upper else
-                       "; mu = 0 by the exact test (upper bound not computed): ") + small.detail
-        elif small.status in ("exact", "search"):
-            method += "; lower bound: " + small.detail
-        elif lo == 0 and beta > 0:
-            method += "; lower bound 0 unresolved (mu may be 0 or not): " + small.detail
+        beta, method = _exact_test(small, upper, beta, lo, method)
     resid = sc.residual(M, beta)
     dn = None if delta is None else delta * smax
     return MuBounds(float(beta), float(lo), delta, sc, s, smax, resid, method,
                     (state, dn))
+
+
+def _lower(M, Mn, s: Structure, smax, wdelta, seed, max_time, lower_budget, lower_polish):
+    """(lower bound, its verified perturbation or None, the small real search or None) of
+    :func:`solve`; ``Mn = M / smax``."""
+    lo, delta, small = 0.0, None, None
+    closed = _closed_form_lower(Mn, s)
+    if closed is None:
+        # two or three real scalars: exact edges / face scan (docs/mu.md)
+        small = real_search(Mn, s)
+    if small is not None and small.status != "unresolved":
+        found = (small.lower, small.delta)
+    else:
+        found = closed if closed is not None else lower_bound(
+            Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
+            polish=lower_polish)
+    if found[1] is not None and found[0] > 1e-9:
+        d = np.asarray(found[1], dtype=complex) / smax
+        if verify_perturbation(M, d):
+            lo, delta = 1.0 / s.delta_norm(d), d
+    return lo, delta, small
+
+
+def _exact_test(small, upper: bool, beta: float, lo: float, method: str):
+    """(upper bound, method text) of :func:`solve` after the small real search ``small``."""
+    if small.status == "zero" and upper and beta > 0:
+        beta = 0.0
+        method += ("; upper 0 by the exact test (the scalings do not certify it): "
+                   + small.detail)
+    elif small.status == "zero":
+        method += ("; mu = 0 also by the exact test: " if upper else
+                   "; mu = 0 by the exact test (upper bound not computed): ") + small.detail
+    elif small.status in ("exact", "search"):
+        method += "; lower bound: " + small.detail
+    elif lo == 0 and beta > 0:
+        method += "; lower bound 0 unresolved (mu may be 0 or not): " + small.detail
+    return beta, method
 
 
 def _check_options(s: Structure, warm_start, rtol, max_time, seed):
@@ -346,8 +380,26 @@ def _check_options(s: Structure, warm_start, rtol, max_time, seed):
 
 
 def recertify(M, s: Structure, bounds: MuBounds) -> MuBounds | None:
-    """Upper bound of ``mu(M)`` certified by the scalings of another result (e.g. at a nearby
-    frequency); None if they certify nothing below sigma_max(M). ``lower`` is 0."""
+    """Re-certification with another point's scalings: an upper bound on ``mu(M)``.
+
+    The sweeps use it to carry the scalings of one frequency to its neighbours (one
+    generalized eigenvalue problem instead of a solve).
+
+    Parameters
+    ----------
+    M : (m, n) array_like
+        The matrix.
+    s : Structure
+        Its block structure (that of ``bounds``).
+    bounds : MuBounds
+        A result of :func:`solve` or :func:`mussv`, e.g. at a nearby frequency.
+
+    Returns
+    -------
+    MuBounds or None
+        Upper bound certified by the scalings of ``bounds`` (``lower`` is 0, no
+        perturbation); None if they certify nothing below sigma_max(M).
+    """
     st = bounds._state[0]
     M = s.check_matrix(M)
     smax = norm2(M)
