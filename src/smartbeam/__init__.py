@@ -52,6 +52,9 @@ _EXPORTS: dict[str, str] = {
     "h2syn": "smartbeam.synthesis.h2",
     "HinfResult": "smartbeam.synthesis.hinf",
     "hinfsyn": "smartbeam.synthesis.hinf",
+    "mixsyn": "smartbeam.synthesis.mixsyn",
+    "best_sensitivity": "smartbeam.synthesis.mixsyn",
+    "SensitivityLimit": "smartbeam.synthesis.mixsyn",
     # robustness
     "RealRepeated": "smartbeam.systems.blocks",
     "ComplexRepeated": "smartbeam.systems.blocks",
