@@ -219,3 +219,18 @@ def test_analytic_bound_at_a_finite_axis_zero_and_none_without():
     G2 = control.tf2ss(control.tf([1, 2], [1, 1]))
     lim2 = sb.best_sensitivity(G2, wp, 0.1)
     assert lim2.analytic == 0.0 and np.isnan(lim2.analytic_frequency)
+
+
+def test_siso_weight_applies_to_every_channel_and_tuple_is_abcd():
+    G = mimo_plant()
+    w1 = control.tf([1 / 2, 1], [1, 1e-3])
+    r = sb.mixsyn(G, w1, 0.1)
+    r_list = sb.mixsyn(G, [w1, w1], [0.1, 0.1])
+    assert_allclose(r.gamma, r_list.gamma, rtol=2e-4)
+    s = control.tf2ss(w1)
+    r_tuple = sb.mixsyn(G, (s.A, s.B, s.C, s.D), 0.1)      # a tuple is (A, B, C, D)
+    assert_allclose(r_tuple.gamma, r.gamma, rtol=2e-4)
+    from smartbeam.synthesis.mixsyn import augmented_plant
+
+    Pa = augmented_plant(G, w1, 0.1)
+    assert (Pa.ninputs, Pa.noutputs, Pa.nstates) == (4, 6, G.nstates + 2)
