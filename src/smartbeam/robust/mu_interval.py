@@ -49,6 +49,7 @@ from ..errors import ConfigError
 from ..systems._ss import as_arrays
 from ..systems.blocks import as_structure
 from ..systems.freqresp import freqresp
+from ._search import golden_max
 from .mu import MuBounds, MuScalings, solve
 
 __all__ = ["IntervalCertificate", "AxisCertificate", "certified_interval", "lmi_crossings",
@@ -318,37 +319,23 @@ def _with_scalings(b: MuBounds, sc: MuScalings) -> MuBounds:
 def _local_peak(s, structure, omega: float, warm, rtol: float, iters: int = 24):
     """(largest upper bound found, solves) on the way up from ``omega``: doubling steps to
     the right until the bound decreases, then a golden-section search of the bracket."""
+    seen = [warm.upper]
+
     def f(x):
-        return _bounds_at(s, structure, x, warm, rtol).upper
+        seen.append(_bounds_at(s, structure, x, warm, rtol).upper)
+        return (seen[-1],)
 
     h = max(1e-4 * omega, 1e-6)
-    xs, fs = [omega], [warm.upper]
+    xs = [omega]
     for _ in range(60):
-        x = xs[-1] + h
-        xs.append(x)
-        fs.append(f(x))
-        if fs[-1] < fs[-2]:
+        xs.append(xs[-1] + h)
+        f(xs[-1])
+        if seen[-1] < seen[-2]:
             break
         h *= 2.0
-    n = len(xs) - 1
-    if len(xs) < 3:
-        return max(fs), n
-    a, c = xs[-3], xs[-1]
-    g = (np.sqrt(5) - 1) / 2
-    x1, x2 = c - g * (c - a), a + g * (c - a)
-    f1, f2 = f(x1), f(x2)
-    best = max(fs + [f1, f2])
-    for _ in range(iters):
-        if f1 > f2:
-            c, x2, f2 = x2, x1, f1
-            x1 = c - g * (c - a)
-            f1 = f(x1)
-        else:
-            a, x1, f1 = x1, x2, f2
-            x2 = a + g * (c - a)
-            f2 = f(x2)
-        best = max(best, f1, f2)
-    return best, n + 2 + iters
+    if len(xs) >= 3:
+        golden_max(f, xs[-3], xs[-1], iters)
+    return max(seen), len(seen) - 1
 
 
 @with_blas_threads
