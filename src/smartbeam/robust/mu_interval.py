@@ -45,7 +45,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._threads import with_blas_threads
-from ..errors import ConfigError
+from ..errors import AssumptionError, ConfigError
 from ..systems._ss import as_arrays
 from ..systems.blocks import as_structure
 from ..systems.freqresp import freqresp
@@ -385,7 +385,6 @@ def certify_axis(sys, blocks, level: float, *, rtol: float = 1e-3,
     s = as_arrays(sys)
     structure = as_structure(blocks)
     if s.A.size and np.max(np.linalg.eigvals(s.A).real) >= 0:
-        from ..errors import AssumptionError
         raise AssumptionError("certify_axis needs a stable system: mu over frequency bounds "
                               "robustness only around a nominally stable loop")
     if not (np.isfinite(level) and level > 0):
