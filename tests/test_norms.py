@@ -330,3 +330,30 @@ def test_h2norm_modal_formula_matches_bartels_stewart(sys):
     finally:
         norms._H2_MODAL_COND = old
     assert_allclose(modal, ref, rtol=1e-8)
+
+
+# --- non-minimal realizations ---------------------------------------------------------------
+
+def test_stacked_non_minimal_mixed_sensitivity_loop_peak_is_found():
+    # bug report: S&P Example 2.11 with W3, the closed loop [W1 S; W2 K S; W3 T] stacked from
+    # separate control.feedback loops (26 states, repeated and uncontrollable poles). Its
+    # true peak is 1.2359165 at 9.98 rad/s (dense grid, minreal); hinfnorm returned 1.235680
+    # at 14.04 rad/s: a level crossing near 0.5 rad/s of H(gamma) is ill-conditioned and
+    # was computed 8e-5 |mu| off the imaginary axis, so the iteration stopped early.
+    G = ct.tf2ss(ct.tf(200, np.polymul([10, 1], np.polymul([0.05, 1], [0.05, 1]))))
+    W1 = ct.tf2ss(ct.tf([1 / 1.5, 10], [1, 1e-3]))
+    W3 = ct.tf2ss(ct.tf([1, 10], [0.01, 100]))
+    K = sb.mixsyn(G, W1, 0.5, W3, backoff=1.05).K      # positive feedback, S = (I - G K)^-1
+    S = ct.feedback(ct.ss([], [], [], [[1.0]]), G * K, sign=+1)
+    KS = ct.feedback(K, G, sign=+1)
+    T = ct.feedback(G * K, 1, sign=+1)
+    cl = ct.append(W1 * S, 0.5 * KS, W3 * T) * ct.ss([], [], [], np.ones((3, 1)))
+    assert cl.nstates == 26
+    sys = tuple(np.asarray(m, float) for m in (cl.A, cl.B, cl.C, cl.D))
+    ref = grid_peak(sys, np.linspace(9.9, 10.1, 201))
+    assert_allclose(ref, 1.2359165, rtol=1e-7)
+    n, w = sb.hinfnorm(cl)
+    assert ref * (1 - 1e-6) <= n <= ref * (1 + 1e-9)
+    assert_allclose(w, 9.98, rtol=2e-3)
+    assert_allclose(grid_peak(sys, [w]), n, rtol=1e-9)
+    assert_allclose(n, sb.hinfnorm(ct.minreal(cl, verbose=False))[0], rtol=1e-6)
