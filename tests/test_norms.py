@@ -357,3 +357,26 @@ def test_stacked_non_minimal_mixed_sensitivity_loop_peak_is_found():
     assert_allclose(w, 9.98, rtol=2e-3)
     assert_allclose(grid_peak(sys, [w]), n, rtol=1e-9)
     assert_allclose(n, sb.hinfnorm(ct.minreal(cl, verbose=False))[0], rtol=1e-6)
+
+
+def non_minimal(sys, rng):
+    """sys with an uncontrollable (B = 0) and an unobservable (C = 0) copy of its own modes
+    appended, hidden by a random orthogonal state rotation: the same transfer function."""
+    A, B, C, D = sys
+    n = A.shape[0]
+    Z = np.zeros((n, n))
+    A3 = np.block([[A, Z, Z], [Z, A, Z], [Z, Z, A]])
+    B3 = np.vstack([B, np.zeros_like(B), B])
+    C3 = np.hstack([C, C, np.zeros_like(C)])
+    Q = ortho_group.rvs(3 * n, random_state=rng) if 3 * n > 1 else np.eye(1)
+    return Q.T @ A3 @ Q, Q.T @ B3, C3 @ Q, D
+
+
+@settings(max_examples=40, deadline=None)
+@given(stable_systems(zeta_min=1e-3, decades=1), st.integers(0, 2**32 - 1))
+def test_non_minimal_copies_of_own_modes_leave_the_norm_unchanged(sys, seed):
+    n, _ = sb.hinfnorm(sys, rtol=1e-8)
+    big = non_minimal(sys, np.random.default_rng(seed))
+    n3, w3 = sb.hinfnorm(big, rtol=1e-8)
+    assert_allclose(n3, n, rtol=1e-6)
+    assert_allclose(grid_peak(big, [w3]), n3, rtol=1e-6)

@@ -17,6 +17,28 @@ inside its interval, is the new lower bound. No imaginary eigenvalue proves
 :math:`\|G\|_\infty \le \gamma`. The lower bound is always an actual evaluation of
 :math:`\bar\sigma(G(j\omega))`, never an estimate, so it cannot exceed the true norm
 (beyond the accuracy of evaluating :math:`G`), whatever the eigenvalue tolerance does.
+
+Which computed eigenvalues count as imaginary. ``scipy.linalg.eigvals`` does not preserve
+the Hamiltonian structure, so a crossing :math:`j\omega` is computed off the axis by
+about :math:`\kappa(\mu)\,\epsilon\,\|H\|`, :math:`\kappa` its condition number. A
+computed :math:`\mu` counts as imaginary if either
+
+1. :math:`|\mathrm{Re}\,\mu| \le 10^{-6}|\mu| + 10^4 \epsilon \|H\|_1` (round-off of
+   a well-conditioned eigenvalue), or
+2. its mirror image is missing: no other computed eigenvalue lies within
+   :math:`|\mathrm{Re}\,\mu|/2` of :math:`-\bar\mu`. The spectrum of a real
+   Hamiltonian is symmetric about the imaginary axis, so an eigenvalue truly off the axis
+   comes with its mirror; one without it is an imaginary eigenvalue moved off the axis by
+   round-off, however ill-conditioned (no threshold on :math:`\kappa`).
+
+Non-minimal realizations need the second test: repeated, uncontrollable or unobservable
+modes (a closed loop stacked from separate feedback copies, say) can make a crossing's
+condition number :math:`10^{10}`, and it was computed :math:`10^{-4}|\mu|` off the axis.
+Both tests err on the loose side: a spurious candidate only adds a test frequency (a
+midpoint inside an interval above :math:`\gamma` is still inside it), while a missed
+crossing could end the iteration early. A close pair of crossings both moved off the axis
+can look like a mirror pair; the narrow interval between them is then missed, as it would
+be by any tolerance on the real part.
 """
 
 from __future__ import annotations
@@ -25,6 +47,7 @@ import time
 
 import numpy as np
 import scipy.linalg as sla
+from scipy.spatial import cKDTree
 
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError, ConvergenceError
@@ -36,6 +59,7 @@ __all__ = ["hinfnorm", "h2norm"]
 _EPS = np.finfo(float).eps
 _IMAG_RTOL = 1e-6  # |Re mu| <= 1e-6 |mu| + 1e4 eps ||H||_1: mu counts as imaginary
 _IMAG_ATOL = 1e4  # (in units of eps ||H||_1)
+_PAIR_RTOL = 0.5  # mu is paired if an eigenvalue is within 0.5 |Re mu| of -conj(mu)
 
 
 def _stability(poles, A) -> tuple[bool, float]:
@@ -120,16 +144,30 @@ def _hamiltonian(A, B, C, D, g) -> np.ndarray:
     return np.block([[F, g * B @ RiBt], [-g * C.T @ np.linalg.solve(S, C), -F.T]])
 
 
+def _unpaired(mu, idx) -> np.ndarray:
+    """Mask over ``idx``: eigenvalues ``mu[idx]`` whose mirror image ``-conj(mu)`` has no
+    other computed eigenvalue within half the distance to the axis, ``|Re mu| / 2``."""
+    pts = np.column_stack([mu.real, mu.imag])
+    d, j = cKDTree(pts).query(np.column_stack([-mu.real[idx], mu.imag[idx]]), k=2)
+    d = np.where(j[:, 0] == idx, d[:, 1], d[:, 0])   # the nearest one other than mu itself
+    return d > _PAIR_RTOL * np.abs(mu.real[idx])
+
+
 def _imaginary_frequencies(H) -> np.ndarray:
     """Sorted nonnegative omega of the eigenvalues j*omega of H on the imaginary axis.
 
-    The tolerance is deliberately loose: a false positive only adds a test frequency, while
-    a missed crossing could end the iteration early.
+    An eigenvalue counts as imaginary when it is within round-off of the axis, or when its
+    mirror image is missing (see the module docstring). Both tests err on the loose side:
+    a false positive only adds a test frequency, while a missed crossing could end the
+    iteration early.
     """
     mu = sla.eigvals(H, overwrite_a=True, check_finite=False)
     tol = _IMAG_RTOL * np.abs(mu) + _IMAG_ATOL * _EPS * np.linalg.norm(H, 1)
-    w = np.abs(mu.imag[np.abs(mu.real) <= tol])
-    return np.unique(w)
+    imag = np.abs(mu.real) <= tol
+    off = np.flatnonzero(~imag)
+    if off.size and mu.size > 1:
+        imag[off[_unpaired(mu, off)]] = True
+    return np.unique(np.abs(mu.imag[imag]))
 
 
 def _refine(ev, a, b, lb, w_lb, refine, rtol, rounds=12, npts=9):
@@ -255,10 +293,13 @@ def hinfnorm(sys, rtol: float = 1e-6, *, max_iter: int = 50,
     modal sum of :func:`~smartbeam.freqresp` (or its Schur fallback), and each Hamiltonian
     costs one ``scipy.linalg.eigvals`` of size 2n (no vectors, about 0.6 of one real Schur
     decomposition). An eigenvalue :math:`\mu` counts as imaginary when
-    :math:`|\mathrm{Re}\,\mu| \le 10^{-6}|\mu| + 10^4 \epsilon \|H\|_1`. The tolerance is
-    loose on purpose: a false positive only adds a test frequency (every lower bound is an
-    actual evaluation), and when no midpoint beats :math:`\gamma` the iteration stops, which
-    is correct whenever the true crossings were among the candidates. Lightly damped peaks
+    :math:`|\mathrm{Re}\,\mu| \le 10^{-6}|\mu| + 10^4 \epsilon \|H\|_1` or when no
+    computed eigenvalue is within :math:`|\mathrm{Re}\,\mu|/2` of its mirror image
+    :math:`-\bar\mu` (an ill-conditioned crossing moved off the axis by round-off, e.g. in
+    a non-minimal realization; see the module docstring). Both tests are loose on purpose: a
+    false positive only adds a test frequency (every lower bound is an actual evaluation),
+    and when no midpoint beats :math:`\gamma` the iteration stops, which is correct whenever
+    the true crossings were among the candidates. Lightly damped peaks
     are caught by the start at the poles' frequencies, typically leaving a single
     Hamiltonian test (a large system ranks its poles by the resonance estimate
     :math:`\|c_i\|\|b_i\|/|\mathrm{Re}\,\lambda_i|` and evaluates the best 40 and a
