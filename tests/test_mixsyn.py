@@ -44,15 +44,22 @@ def direct_tzw(G, K, Ws, w):
 
 def independent_loop(G, K, Ws):
     """[W1 S; W2 K S; W3 T] by python-control alone: its augw (negative-feedback plant
-    [W1, -W1 G; 0, W2; 0, W3 G; I, -G]) closed with its lft and -K.
-
-    (A loop stacked from control.feedback copies of S, K S and T is non-minimal, 26 states
-    with repeated poles for S&P 2.11 with W3; sb.hinfnorm misses its peak by 2e-4 there, so
-    the minimal interconnection is used.)"""
+    [W1, -W1 G; 0, W2; 0, W3 G; I, -G]) closed with its lft and -K (see also
+    stacked_loop)."""
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", FutureWarning)      # augw uses control.connect
         P = control.augw(G, *Ws)
     return P.lft(-K)
+
+
+def stacked_loop(G, K, Ws):
+    """[W1 S; W2 K S; W3 T] stacked from separate control.feedback loops over a common
+    input (positive feedback): non-minimal, with repeated and uncontrollable poles."""
+    one = control.ss([], [], [], [[1.0]])
+    loops = (control.feedback(one, G * K, sign=+1), control.feedback(K, G, sign=+1),
+             -control.feedback(G * K, one, sign=+1))          # T = I - S = -G K S
+    blocks = [W * L for W, L in zip(Ws, loops, strict=True) if W is not None]
+    return control.append(*blocks) * control.ss([], [], [], np.ones((len(blocks), 1)))
 
 
 def dense_peak(G, K, Ws):
@@ -106,6 +113,23 @@ def test_augmented_plant_sign_convention_with_w3():
     assert_allclose(sb.hinfnorm(cl)[0], r.achieved, rtol=1e-5)
     assert dense_peak(G, r.K, Ws) <= r.achieved * (1 + 1e-9)
     assert r.gamma == pytest.approx(1.05 * r.gamma_opt)
+
+
+def test_stacked_non_minimal_loop_with_w3_has_the_achieved_norm():
+    # the loop stacked from control.feedback copies has 26 states with repeated and
+    # uncontrollable poles; sb.hinfnorm used to return 1.235680 at 14 rad/s on it (peak
+    # 1.2359165 at 9.98 rad/s), an ill-conditioned level crossing computed off the axis
+    G, W1 = sp_2_11()
+    W3 = control.tf([1, 10], [0.01, 100])
+    r = sb.mixsyn(G, W1, 0.5, W3, backoff=1.05)
+    Ws = (control.tf2ss(W1), control.ss([], [], [], [[0.5]]), control.tf2ss(W3))
+    cl = stacked_loop(G, r.K, Ws)
+    assert cl.nstates == 26
+    for w in (0.01, 2.0, 9.98, 1e3):
+        assert_allclose(ev(cl, w), direct_tzw(G, r.K, Ws, w), rtol=1e-8, atol=1e-10)
+    n, w = sb.hinfnorm(cl)
+    assert_allclose(n, r.achieved, rtol=1e-6)
+    assert_allclose(w, 9.98, rtol=2e-3)
 
 
 def mimo_plant():

@@ -346,7 +346,7 @@ def test_stacked_non_minimal_mixed_sensitivity_loop_peak_is_found():
     K = sb.mixsyn(G, W1, 0.5, W3, backoff=1.05).K      # positive feedback, S = (I - G K)^-1
     S = ct.feedback(ct.ss([], [], [], [[1.0]]), G * K, sign=+1)
     KS = ct.feedback(K, G, sign=+1)
-    T = ct.feedback(G * K, 1, sign=+1)
+    T = -ct.feedback(G * K, 1, sign=+1)                # T = I - S = -G K S
     cl = ct.append(W1 * S, 0.5 * KS, W3 * T) * ct.ss([], [], [], np.ones((3, 1)))
     assert cl.nstates == 26
     sys = tuple(np.asarray(m, float) for m in (cl.A, cl.B, cl.C, cl.D))
