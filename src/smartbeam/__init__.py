@@ -55,6 +55,8 @@ _EXPORTS: dict[str, str] = {
     "hinfsyn": "smartbeam.synthesis.hinf",
     "mixsyn": "smartbeam.synthesis.mixsyn",
     "best_sensitivity": "smartbeam.synthesis.mixsyn",
+    "ReducedController": "smartbeam.synthesis.reduce",
+    "reduce": "smartbeam.synthesis.reduce",
     "SensitivityLimit": "smartbeam.synthesis.mixsyn",
     # robustness
     "RealRepeated": "smartbeam.systems.blocks",
