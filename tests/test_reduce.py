@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import pickle
 import time
 
 import numpy as np
@@ -172,3 +173,7 @@ def test_paper_beam_controller():
     gam_red = sb.hinfnorm(lft(P, res.K))[0]
     assert gam_red <= 1.1 * gam_full        # the reduced controller performs as well
     assert _diff_norm(h.K, res.K) <= res.error_bound * (1 + 1e-6)
+    # a synthesis result stands for its controller; the result pickles (recipe, not system)
+    again = pickle.loads(pickle.dumps(sb.reduce(h, 8)))
+    np.testing.assert_allclose(again.K.A, res.K.A)
+    assert again.hankel.flags.writeable is False

@@ -90,6 +90,10 @@ def _split(A, B, C):
     T, Z, ns = sla.schur(A, output="real", sort=lambda re, im: re < -tol)
     T11, T12, T22 = T[:ns, :ns], T[:ns, ns:], T[ns:, ns:]
     X = sla.solve_sylvester(T11, -T22, -T12) if 0 < ns < n else np.zeros((ns, n - ns))
+    if not np.all(np.isfinite(X)):
+        raise AssumptionError("K: its stable and unstable poles are too close to be "
+                              "separated (the block-diagonalizing Sylvester equation is "
+                              "singular)")
     Bt, Ct = Z.T @ B, C @ Z
     Bs, Bu = Bt[:ns] - X @ Bt[ns:], Bt[ns:]
     Cs, Cu = Ct[:, :ns], Ct[:, :ns] @ X + Ct[:, ns:]
