@@ -85,6 +85,11 @@ def _global_matrices(spec, x, sections):
     idx = (np.concatenate(rows), np.concatenate(cols))
     K = sps.coo_array((np.concatenate(kval), idx), shape=(n_dof, n_dof)).tocsr()
     M = sps.coo_array((np.concatenate(mval), idx), shape=(n_dof, n_dof)).tocsr()
+    if spec.tip_mass or spec.tip_inertia:
+        # point mass (and its rotary inertia) on the tip node, x = L (clamped-free only)
+        tip = np.array([n_dof - 2, n_dof - 1])
+        M = M + sps.coo_array((np.array([float(spec.tip_mass), float(spec.tip_inertia)]),
+                               (tip, tip)), shape=(n_dof, n_dof)).tocsr()
     return K, M
 
 

@@ -65,10 +65,12 @@ def section(spec: SmartBeam, patch: PiezoPatch | None = None) -> Section:
     # poling (+z).  Virtual work of the induced stress -Q11 d31 E3 on the strain -z dtheta/dx
     # gives a moment m_A = Q11 d31 b_p (h + h_p)/2 per volt, applied +m_A at the patch's end
     # node and -m_A at its start node (theta DOFs).  With d31 < 0, m_A < 0.
-    m_a = p.youngs_modulus * p.d31 * bp * zp
+    # A patch's own d31 (PiezoPatch.d31) overrides the material's for both of its layers.
+    d31 = p.d31 if patch.d31 is None else patch.d31
+    m_a = p.youngs_modulus * d31 * bp * zp
     # Eq. (2.6): sensor at the top, charge on its electrode q = int D3 dS with
     # D3 = Q11 d31 eps_x and eps_x = -z_s dtheta/dx, z_s = (h + h_p)/2:
     # q = -Q11 d31 b_p z_s (theta_end - theta_start).
-    c_s = -p.youngs_modulus * p.d31 * bp * zp
+    c_s = -p.youngs_modulus * d31 * bp * zp
     return Section(EI=EI, kGA=kappa * GA, rhoA=rhoA, rhoI=rhoI,
                    actuator_moment_per_volt=m_a, sensor_charge_per_rad=c_s)

@@ -89,6 +89,16 @@ class Material:
         return self.youngs_modulus / (2.0 * (1.0 + self.poisson_ratio))
 
 
+def check_d31(path: str, value) -> float:
+    """Validate a piezoelectric charge constant d31 (m/V): finite, non-zero, plausible."""
+    d = check_number(path, value, positive=False, unit="m/V")
+    if d == 0.0:
+        raise ConfigError(path, value, "must be non-zero (m/V)")
+    if abs(d) > 1e-8:
+        raise ConfigError(path, value, "is implausibly large: piezo d31 is of order 1e-10 m/V")
+    return d
+
+
 @dataclass(frozen=True)
 class PiezoMaterial:
     """Piezoelectric layer material (poled through the thickness, 31-mode).
@@ -117,12 +127,7 @@ class PiezoMaterial:
 
     def __post_init__(self):
         check_number("piezo.youngs_modulus", self.youngs_modulus, unit="Pa")
-        d = check_number("piezo.d31", self.d31, positive=False, unit="m/V")
-        if d == 0.0:
-            raise ConfigError("piezo.d31", self.d31, "must be non-zero (m/V)")
-        if abs(d) > 1e-8:
-            raise ConfigError("piezo.d31", self.d31,
-                              "is implausibly large: piezo d31 is of order 1e-10 m/V")
+        check_d31("piezo.d31", self.d31)
         check_number("piezo.density", self.density, unit="kg/m^3")
         nu = check_number("piezo.poisson_ratio", self.poisson_ratio, positive=False)
         if not -1.0 < nu < 0.5:
@@ -142,13 +147,15 @@ class PiezoPatch:
     """A collocated sensor/actuator pair bonded over ``[start, end]`` (m from the root).
 
     The sensor layer is on the top surface, the actuator layer on the bottom (paper, Fig. 1);
-    both layers have the given ``width`` and ``thickness``.
+    both layers have the given ``width`` and ``thickness``. ``d31`` (m/V) overrides the piezo
+    material's d31 for this pair only (actuator and sensor layer); ``None`` uses the material's.
     """
 
     start: float
     end: float
     width: float
     thickness: float
+    d31: float | None = None
 
     def __post_init__(self):
         self.validate("patch")
@@ -160,6 +167,8 @@ class PiezoPatch:
         check_number(f"{path}.thickness", self.thickness, unit="m")
         if self.end <= self.start:
             raise ConfigError(f"{path}.end", self.end, f"must be > start = {self.start} (m)")
+        if self.d31 is not None:
+            check_d31(f"{path}.d31", self.d31)
 
     @property
     def length(self) -> float:
@@ -231,6 +240,12 @@ class SmartBeam:
     rotary_inertia : bool
         Add rotary inertia to the Euler-Bernoulli mass matrix (Rayleigh beam). The Timoshenko
         theory always includes it.
+    tip_mass : float
+        Point mass in kg at the tip, the node at x = length (clamped-free beams only: another
+        boundary with a non-zero tip mass or inertia is refused). Added to the w DOF of the tip
+        node in the global mass matrix.
+    tip_inertia : float
+        Rotary inertia in kg m^2 of that point mass, added to the theta DOF of the tip node.
 
     Examples
     --------
@@ -252,6 +267,8 @@ class SmartBeam:
     damping: RayleighDamping | ModalDamping = field(default_factory=RayleighDamping)
     sensor_gain: float = 1.0e4
     rotary_inertia: bool = False
+    tip_mass: float = 0.0
+    tip_inertia: float = 0.0
 
     def __post_init__(self):
         L = check_number("beam.length", self.length, unit="m")
@@ -280,6 +297,13 @@ class SmartBeam:
         check_number("beam.sensor_gain", self.sensor_gain, unit="V/A")
         if not isinstance(self.rotary_inertia, bool):
             raise ConfigError("beam.rotary_inertia", self.rotary_inertia, "must be true or false")
+        for name in ("tip_mass", "tip_inertia"):
+            v = check_number(f"beam.{name}", getattr(self, name), allow_zero=True,
+                             unit="kg" if name == "tip_mass" else "kg m^2")
+            if v != 0.0 and self.boundary != "clamped-free":
+                raise ConfigError(f"beam.{name}", getattr(self, name),
+                                  "must be 0 unless beam.boundary = \"clamped-free\" (the tip "
+                                  f"is the free end; here the beam is {self.boundary})")
         object.__setattr__(self, "patches", tuple(self.patches))
         self._validate_patches()
         if self.theory == "euler-bernoulli" and L / h < 10.0:
