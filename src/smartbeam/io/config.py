@@ -3,10 +3,11 @@
 The file mirrors the dataclasses of :mod:`smartbeam.beam.spec`::
 
     [beam]       length, width, thickness, n_elements, theory, boundary, rotary_inertia,
-                 sensor_gain
+                 sensor_gain, tip_mass, tip_inertia
     [material]   youngs_modulus, density, poisson_ratio, shear_coefficient
     [piezo]      youngs_modulus, d31, density, poisson_ratio, g31, k31
-    [[patches]]  start, end, width, thickness          (one table per patch pair)
+    [[patches]]  start, end, width, thickness, d31     (one table per patch pair; d31
+                 optional, overrides piezo.d31 for that pair)
     [damping]    kind = "rayleigh" | "modal", ratios, modes
 
 Every table or key left out takes the paper's value (Table 1, four patch pairs at the
@@ -50,6 +51,8 @@ class BeamTable(BaseModel):
     boundary: Literal["clamped-free", "simply-supported", "clamped-clamped"] | None = None
     rotary_inertia: bool | None = None
     sensor_gain: float | None = None
+    tip_mass: float | None = None
+    tip_inertia: float | None = None
 
 
 class MaterialTable(BaseModel):
@@ -76,6 +79,7 @@ class PatchTable(BaseModel):
     end: float
     width: float = PAPER_TABLE_1["piezo_width"]
     thickness: float = PAPER_TABLE_1["piezo_thickness"]
+    d31: float | None = None
 
 
 class DampingTable(BaseModel):
@@ -194,7 +198,7 @@ def beam_to_dict(spec: SmartBeam) -> dict:
     """The TOML tables of ``spec`` (inverse of :func:`beam_from_dict`)."""
     beam = {k: getattr(spec, k) for k in ("length", "width", "thickness", "n_elements",
                                           "theory", "boundary", "rotary_inertia",
-                                          "sensor_gain")}
+                                          "sensor_gain", "tip_mass", "tip_inertia")}
     d = spec.damping
     damping = ({"kind": "rayleigh", "ratios": list(d.ratios), "modes": list(d.modes)}
                if isinstance(d, RayleighDamping) else {"kind": "modal",
@@ -203,7 +207,8 @@ def beam_to_dict(spec: SmartBeam) -> dict:
     if spec.piezo is not None:
         out["piezo"] = dataclasses.asdict(spec.piezo)
     out["damping"] = damping
-    out["patches"] = [dataclasses.asdict(p) for p in spec.patches]
+    out["patches"] = [{k: v for k, v in dataclasses.asdict(p).items()
+                       if not (k == "d31" and v is None)} for p in spec.patches]
     return out
 
 
@@ -216,6 +221,8 @@ COMMENTS = {
     "beam.boundary": '"clamped-free" (paper), "simply-supported", "clamped-clamped"',
     "beam.rotary_inertia": "Euler-Bernoulli only; Timoshenko always has it",
     "beam.sensor_gain": "V/A, current-amplifier gain G_S (assumption: not in the paper)",
+    "beam.tip_mass": "kg, point mass at the free end (clamped-free only); default 0",
+    "beam.tip_inertia": "kg m^2, rotary inertia of the tip mass; default 0",
     "material.youngs_modulus": "Pa (Table 1)",
     "material.density": "kg/m^3 (Table 1 prints kg/m)",
     "material.poisson_ratio": "assumption (aluminium); Timoshenko shear modulus only",
@@ -236,5 +243,7 @@ def example_toml() -> str:
     """The paper's configuration as TOML (what ``smartbeam config --example`` prints)."""
     header = ("smartbeam configuration: the paper's example (Stavroulakis et al., ECCOMAS 2004,\n"
               "Table 1). Every table or key may be left out; it then takes this value.\n"
-              "SI units. [[patches]]: one table per collocated sensor/actuator pair.")
+              "SI units. [[patches]]: one table per collocated sensor/actuator pair; a patch\n"
+              "may set d31 = -2.0e-10 (m/V) to override piezo.d31 for that pair only\n"
+              "(default: piezo.d31).")
     return dumps(beam_to_dict(paper_beam()), COMMENTS, header)

@@ -173,5 +173,8 @@ def example_study_toml() -> str:
     """The paper's study as TOML (``smartbeam config --example``)."""
     header = ("smartbeam study: the paper's example (Stavroulakis et al., ECCOMAS 2004).\n"
               "Every table or key may be left out; it then takes this value. SI units.\n"
-              "Values marked 'assumption' are not given in the paper (docs/paper-reproduction.md).")
+              "Values marked 'assumption' are not given in the paper "
+              "(docs/paper-reproduction.md).\n"
+              "[[patches]]: a patch may set d31 = -2.0e-10 (m/V) to override piezo.d31 for that\n"
+              "pair only (default: piezo.d31).")
     return dumps(study_to_dict(paper_study()), _STUDY_COMMENTS, header)
