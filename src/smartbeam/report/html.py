@@ -147,6 +147,18 @@ def _section(key: str, body: str) -> str:
     return f'<section id="{key}"><h2>{_e(title)}</h2>{body}</section>'
 
 
+def _model_inputs(spec) -> str:
+    """The optional model inputs that are set (tip mass, per-patch d31), as a clause."""
+    out = []
+    if spec.tip_mass:
+        out.append(f"a tip mass of {spec.tip_mass:g} kg")
+    if spec.tip_inertia:
+        out.append(f"a tip rotary inertia of {spec.tip_inertia:g} kg m\u00b2")
+    out += [f"d31 = {p.d31:g} m/V on patch pair {i + 1}" for i, p in enumerate(spec.patches)
+            if p.d31 is not None]
+    return "".join(", " + _e(t) for t in out)
+
+
 def _model_body(s, result, figs) -> str:
     f = list(s.get("natural_frequencies_hz") or [])
     ft = list(s.get("truth_natural_frequencies_hz") or [])
@@ -159,7 +171,8 @@ def _model_body(s, result, figs) -> str:
     spec = result.study.beam
     intro = (f"<p>The Table 1 beam, {spec.length:g} m long, {spec.n_elements} {spec.theory} "
              f"elements, {spec.boundary}, {len(spec.patches)} collocated sensor/actuator patch "
-             f"pairs; the truth model has {result.study.analysis.truth_elements} elements.</p>")
+             f"pairs{_model_inputs(spec)}; the truth model has "
+             f"{result.study.analysis.truth_elements} elements.</p>")
     conv = s.get("mesh_convergence_hz") or {}
     ctab = _table(["elements", "f1", "f2", "f3", "f4 (Hz)"],
                   [(_e(k), *(fmt(x, 6) for x in v[:4])) for k, v in conv.items()],
