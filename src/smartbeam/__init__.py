@@ -98,6 +98,8 @@ _EXPORTS: dict[str, str] = {
     # extras
     "sigma": "smartbeam.systems.freqresp",
     "MuScalings": "smartbeam.robust.mu",
+    "certify_axis": "smartbeam.robust.mu_interval",
+    "AxisCertificate": "smartbeam.robust.mu_interval",
 }
 
 __all__ = ["__version__", *_EXPORTS]
