@@ -48,6 +48,7 @@ from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError
 from ..systems._ss import as_arrays
 from ..systems.blocks import as_structure
+from ..systems.closed_loop import max_real
 from ..systems.freqresp import freqresp
 from ._search import golden_max
 from .mu import MuBounds, MuScalings, solve
@@ -256,11 +257,12 @@ def _lmi_at_infinity(s, sc: MuScalings, beta: float) -> float:
     return _lam_max(sc, s.D.astype(complex), beta)
 
 
-def _bounds_at(s, structure, omega: float, warm, rtol: float, target: float = 0.0
-               ) -> MuBounds:
-    G = (s.D.astype(complex) if not np.isfinite(omega)
-         else freqresp(s, [omega])[..., 0])
-    return solve(G, structure, lower=False, warm_start=warm, rtol=rtol, full=False,
+def _response(s, omega: float) -> np.ndarray:
+    return s.D.astype(complex) if not np.isfinite(omega) else freqresp(s, [omega])[..., 0]
+
+
+def _bounds_at(M, structure, warm, rtol: float, target: float = 0.0) -> MuBounds:
+    return solve(M, structure, lower=False, warm_start=warm, rtol=rtol, full=False,
                  target=target)
 
 
@@ -269,30 +271,27 @@ def _interval_at(s, structure, omega: float, beta: float, warm, rtol: float):
     a little below ``beta`` keep G moderate (long, well-conditioned intervals); tried in
     turn: from the balanced start to 0.95 ``beta``, then to ``TARGET * beta`` from the
     previous point's and from the balanced start, and the fully optimized scalings last."""
+    M = _response(s, omega)
+    attempts = [(None, 0.95 * beta), (warm, TARGET * beta), (None, TARGET * beta),
+                (warm, 0.0)]
     b = None
-    tried = set()
-    for w, target in ((None, 0.95 * beta), (warm, TARGET * beta), (None, TARGET * beta),
-                      (warm, 0.0)):
-        key = (id(w), target)
-        if key in tried:
+    for k, (w, target) in enumerate(attempts):
+        if (w, target) in attempts[:k]:      # without a warm start two attempts coincide
             continue
-        tried.add(key)
-        b = _bounds_at(s, structure, omega, w, rtol, target)
+        b = _bounds_at(M, structure, w, rtol, target)
         if b.upper < beta:
-            sc = _moderate(b.scalings, s, omega, beta)
+            sc = _moderate(b.scalings, M, beta)
             iv = certified_interval(s, sc, beta, omega)
             if iv is not None:
                 return _with_scalings(b, sc), iv
     return b, None
 
 
-def _moderate(sc: MuScalings, s, omega: float, beta: float) -> MuScalings:
+def _moderate(sc: MuScalings, M: np.ndarray, beta: float) -> MuScalings:
     """Scalings with G scaled down, then D mixed with the identity, as far as the LMI at
-    ``omega`` keeps a margin of
-    ``MARGIN * beta**2`` (generalized eigenvalue against ``D_right``): G grows without bound
-    near a real-mu discontinuity, and a smaller G gives a longer, better-conditioned
-    interval."""
-    M = freqresp(s, [omega])[..., 0]
+    ``M`` keeps a margin of ``MARGIN * beta**2`` (generalized eigenvalue against
+    ``D_right``): G grows without bound near a real-mu discontinuity, and a smaller G gives
+    a longer, better-conditioned interval."""
     if np.any(sc.G):
         for t in G_SHRINK:
             cand = MuScalings(sc.D_left, sc.D_right, t * sc.G)
@@ -322,7 +321,7 @@ def _local_peak(s, structure, omega: float, warm, rtol: float, iters: int = 24):
     seen = [warm.upper]
 
     def f(x):
-        seen.append(_bounds_at(s, structure, x, warm, rtol).upper)
+        seen.append(_bounds_at(_response(s, x), structure, warm, rtol).upper)
         return (seen[-1],)
 
     h = max(1e-4 * omega, 1e-6)
@@ -384,7 +383,7 @@ def certify_axis(sys, blocks, level: float, *, rtol: float = 1e-3,
     t0 = time.monotonic()
     s = as_arrays(sys)
     structure = as_structure(blocks)
-    if s.A.size and np.max(np.linalg.eigvals(s.A).real) >= 0:
+    if max_real(s.A) >= 0:
         raise AssumptionError("certify_axis needs a stable system: mu over frequency bounds "
                               "robustness only around a nominally stable loop")
     if not (np.isfinite(level) and level > 0):
@@ -429,7 +428,7 @@ def certify_axis(sys, blocks, level: float, *, rtol: float = 1e-3,
                   "rad/s)")
     done = bool(intervals) and intervals[-1].high == np.inf and not reason
     if done:
-        b_inf = _bounds_at(s, structure, np.inf, warm, rtol)
+        b_inf = _bounds_at(_response(s, np.inf), structure, warm, rtol)
         evals += 1
         if b_inf.upper >= beta:
             beta = b_inf.upper * (1 + rtol)
