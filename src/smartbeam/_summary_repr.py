@@ -144,6 +144,18 @@ def peek(obj, name: str):
         return NOT_BUILT
 
 
+def peek_system(obj, name: str):
+    """Like :func:`peek`, but a lazily built system that is not built yet gives its recipe
+    (the arrays and names it will be built from, held as ``_<name>_recipe``), so that its
+    sizes can be shown without building it."""
+    held = peek(obj, name)
+    if held is NOT_BUILT:
+        recipe = (getattr(obj, "__dict__", None) or {}).get(f"_{name}_recipe")
+        if recipe is not None:
+            return recipe
+    return held
+
+
 def system_text(sys) -> str:
     """``StateSpace: 4 states, 2 inputs, 2 outputs`` from the sizes it already holds."""
     if sys is None:
@@ -155,7 +167,9 @@ def system_text(sys) -> str:
             n, m, p = (np.shape(sys[0])[0], np.shape(sys[1])[1], np.shape(sys[2])[0])
             name = "state-space arrays"
         else:
-            name = type(sys).__name__
+            # a recipe (arrays of a StateSpace built on first access) reads as what it becomes
+            name = ("StateSpace (not built yet)" if hasattr(sys, "statespace")
+                    else type(sys).__name__)
             n = getattr(sys, "nstates", None)
             if n is None:
                 n = np.shape(sys.A)[0]

@@ -23,7 +23,15 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from .._frozen import Frozen
-from .._summary_repr import Summary, SummaryRepr, array_text, num, order_of, peek, system_text
+from .._summary_repr import (
+    Summary,
+    SummaryRepr,
+    array_text,
+    num,
+    order_of,
+    peek_system,
+    system_text,
+)
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, InfeasibleError
 from ..systems._ss import as_arrays, lazy_statespace, partition
@@ -103,7 +111,7 @@ class HinfResult(SummaryRepr, Frozen):
     rtol: float
 
     def _summary(self) -> Summary:
-        K = peek(self, "K")
+        K = peek_system(self, "K")
         n = order_of(K)
         order = (f"controller order {n}" if n is not None else
                  f"controller order {np.shape(self.X)[0]} (central controller)")
@@ -121,7 +129,7 @@ class HinfResult(SummaryRepr, Frozen):
         s.row("lower bounds", ", ".join(f"{k} {num(v)}" for k, v in self.lower_bounds.items())
               or "none")
         s.row("K", f"{system_text(K)} (positive feedback u = K y)")
-        s.row("closed_loop", system_text(peek(self, "closed_loop")))
+        s.row("closed_loop", system_text(peek_system(self, "closed_loop")))
         s.row("spectral_abscissa", f"{num(self.spectral_abscissa)} 1/s (closed loop stable)"
               if self.spectral_abscissa < 0 else f"{num(self.spectral_abscissa)} 1/s")
         s.row("X, Y", f"{array_text(self.X)}, {array_text(self.Y)}")

@@ -28,7 +28,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from .._frozen import Frozen
-from .._summary_repr import Summary, SummaryRepr, array_text, num, peek, system_text
+from .._summary_repr import Summary, SummaryRepr, array_text, num, peek_system, system_text
 from ..errors import AssumptionError, ConfigError
 from ..systems._ss import SystemRecipe, as_arrays, lazy_statespace, recipe, system_of
 
@@ -73,7 +73,7 @@ class ReducedController(SummaryRepr, Frozen):
     method: str = "balanced"
 
     def _summary(self) -> Summary:
-        K = peek(self, "K")
+        K = peek_system(self, "K")
         s = Summary(f"ReducedController: order {self.order} ({self.method} truncation), "
                     f"||K - K_r||_oo <= {num(self.error_bound)}")
         s.row("K", system_text(K))
