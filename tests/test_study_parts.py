@@ -89,7 +89,7 @@ def test_assumptions_constant_is_the_paper_studys():
     from smartbeam.study.spec import ASSUMPTIONS
 
     assert ASSUMPTIONS == paper_study().assumptions()
-    assert len(ASSUMPTIONS) == 16
+    assert len(ASSUMPTIONS) == 17   # 16 + the Ks design
 
 
 def test_library_errors_name_parameters_and_no_file_outside_the_project():

@@ -1,5 +1,5 @@
 """TOML study files: the beam file's tables plus ``[uncertainty]``, ``[weights]``, ``[h2]``,
-``[hinf]``, ``[dvf]``, ``[loads.<name>]`` and ``[analysis]``.
+``[hinf]``, ``[ks]``, ``[dvf]``, ``[loads.<name>]`` and ``[analysis]``.
 
 Every table or key left out takes the paper study's value; ``[loads]`` given in the file
 replace the default four load cases (a load table needs ``kind`` plus that load's fields).
@@ -17,6 +17,7 @@ from ..study.spec import (
     DVFDesign,
     H2Design,
     HinfDesign,
+    KsDesign,
     LoadCase,
     Study,
     Uncertainty,
@@ -60,6 +61,8 @@ class StudyFile(BeamFile):
     h2: _table(H2Design, enabled=bool | None) = None
     hinf: _table(HinfDesign, enabled=bool | None, backoff=float | None,
                  rtol=float | None, setup=str | None) = None
+    ks: _table(KsDesign, enabled=bool | None, effort=float | None, backoff=float | None,
+               rtol=float | None) = None
     dvf: _table(DVFDesign, enabled=bool | None, gain=float | None) = None
     analysis: _table(Analysis, band_rad_s=list[float] | None, truth_elements=int | None,
                      t_end=float | None, dt=float | None, voltage_limit=float | None,
@@ -113,6 +116,7 @@ def study_from_dict(data: dict) -> Study:
         "weights": Weights(**_set(f.weights)),
         "h2": H2Design(**_set(f.h2)),
         "hinf": HinfDesign(**_set(f.hinf)),
+        "ks": KsDesign(**_set(f.ks)),
         "dvf": DVFDesign(**_set(f.dvf)),
         "analysis": Analysis(**_set(f.analysis)),
     }
@@ -134,7 +138,7 @@ def study_to_dict(study: Study) -> dict:
     """The TOML tables of ``study`` (inverse of :func:`study_from_dict`)."""
     out = beam_to_dict(study.beam)
     patches = out.pop("patches")
-    for name in ("uncertainty", "weights", "h2", "hinf", "dvf", "analysis"):
+    for name in ("uncertainty", "weights", "h2", "hinf", "ks", "dvf", "analysis"):
         d = dataclasses.asdict(getattr(study, name))
         out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()
                      if v is not None}
@@ -157,6 +161,9 @@ _STUDY_COMMENTS = {
     "hinf.backoff": "design at backoff * optimal gamma",
     "hinf.rtol": "relative accuracy of the gamma iteration",
     "hinf.setup": '"nominal" (H2 channels) or "robust" (Figure 5, Delta channels inside)',
+    "ks.effort": "V/V: w_u = 1/effort on K S (1 V on a sensor -> at most this on an actuator)",
+    "ks.backoff": "Ks (mixed sensitivity, paper Section 3.5) at backoff * optimal gamma",
+    "ks.rtol": "relative accuracy of the gamma iteration",
     "dvf.gain": "direct velocity feedback, V per sensor volt",
     "analysis.band_rad_s": "band for the performance peaks (the paper's 0.13 implies 10)",
     "analysis.truth_elements": "mesh of the truth model (spillover check)",

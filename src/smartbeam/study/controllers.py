@@ -1,4 +1,4 @@
-"""The study's controllers: none, direct velocity feedback, H2 and H-infinity."""
+"""The study's controllers: none, direct velocity feedback, H2, H-infinity and Ks."""
 
 from __future__ import annotations
 
@@ -7,12 +7,13 @@ import numpy as np
 from ..errors import Failure, SmartBeamError
 from ..synthesis import h2 as h2_module
 from ..synthesis import hinf as hinf_module
-from ..systems._ss import held_system, to_statespace
+from ..synthesis.mixsyn import mixsyn
+from ..systems._ss import as_arrays, held_system, to_statespace
 from ..systems.lft import lft_arrays
 from ..systems.norms import h2norm, hinfnorm
 from .result import ControllerOutcome
 
-__all__ = ["design_controllers", "closed_loop_outcome", "dvf_controller"]
+__all__ = ["design_controllers", "closed_loop_outcome", "dvf_controller", "sensor_plant"]
 
 
 def dvf_controller(gain: float, n: int):
@@ -27,8 +28,31 @@ def dvf_controller(gain: float, n: int):
                          outputs=[f"u[{i}]" for i in range(n)], name="DVF")
 
 
-def design_controllers(study, P, up, errors: dict) -> dict:
-    """Design every enabled controller; failures go to ``errors`` and give K = None."""
+def sensor_plant(P) -> tuple:
+    """(A, B, C, D) of the plant G: actuator voltages u -> measured sensor signals y."""
+    s = as_arrays(P)
+    return s.A, s.B[:, P.nw:], s.C[P.nz:], s.D[P.nz:, P.nw:]
+
+
+def _ks(study, P, weight, ctrls: dict, errors: dict):
+    """The paper's Section 3.5 design: mixsyn on G with w_p on S and 1/effort on K S."""
+    ks = study.ks
+    try:
+        r = mixsyn(sensor_plant(P), weight, 1.0 / ks.effort, rtol=ks.rtol,
+                   backoff=ks.backoff)
+    except SmartBeamError as e:
+        msg = Failure.from_exception(e)
+        ctrls["Ks"] = (None, msg)
+        errors["Ks"] = msg
+        return None
+    ctrls["Ks"] = (r.K, None)
+    return r
+
+
+def design_controllers(study, P, up, errors: dict, weight=None) -> dict:
+    """Design every enabled controller; failures go to ``errors`` and give K = None.
+
+    ``weight``: the study's performance weight w_p (needed by the Ks design)."""
     ctrls: dict[str, tuple] = {"none": (None, None)}
     if study.dvf.enabled:
         ctrls["DVF"] = (dvf_controller(study.dvf.gain, P.nu), None)
@@ -51,7 +75,9 @@ def design_controllers(study, P, up, errors: dict) -> dict:
             msg = Failure.from_exception(e)
             ctrls["Hinf"] = (None, msg)
             errors["Hinf"] = msg
-    return {"controllers": ctrls, "h2": h2, "hinf": hinf, "hinf_plant": hinf_plant}
+    ks = _ks(study, P, weight, ctrls, errors) if study.ks.enabled and weight is not None \
+        else None
+    return {"controllers": ctrls, "h2": h2, "hinf": hinf, "ks": ks, "hinf_plant": hinf_plant}
 
 
 def _modes(poles: np.ndarray, n: int = 8) -> tuple:

@@ -37,7 +37,7 @@ if TYPE_CHECKING:
 __all__ = ["ControllerOutcome", "SensitivityCurves", "LoadOutcome", "SpilloverVerdict",
            "Claim", "StudyResult", "CONTROLLERS", "error_texts", "jsonable"]
 
-CONTROLLERS = ("none", "DVF", "H2", "Hinf")
+CONTROLLERS = ("none", "DVF", "H2", "Hinf", "Ks")
 
 
 @dataclass(frozen=True, eq=False)
@@ -98,6 +98,9 @@ class Claim(Frozen):
     text: str
     holds: bool
     detail: str
+    #: "holds", "fails" (for this controller), "achievable" (fails for this controller, but
+    #: a certified controller reaches it), "impossible" (proven for every controller) or ""
+    verdict: str = ""
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -129,6 +132,9 @@ class StudyResult(SummaryRepr, Frozen):
     assumptions: tuple[str, ...]
     timings_s: Mapping[str, float]
     provenance: Mapping[str, object]
+    ks: HinfResult | None = None  # the mixed-sensitivity design (paper Section 3.5)
+    # spec ("vibration", "paper") -> SensitivityLimit or Failure: what no controller can do
+    limits: Mapping[str, object] = field(default_factory=dict)
     errors: Mapping[str, Failure] = field(default_factory=dict)  # phase/controller -> failure
 
     @property

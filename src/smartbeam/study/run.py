@@ -24,6 +24,7 @@ from ..systems.plant import plant as make_plant
 from ..systems.uncertain import ParametricUncertainty, uncertain_plant
 from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
+from .limits import performance_limits
 from .mu_phase import MuPhase, default_workers
 from .result import Claim, LoadOutcome, SpilloverVerdict, StudyResult
 from .spec import Study, paper_study
@@ -117,31 +118,64 @@ def _spillover(truth, plant, outcomes, study):
     return out
 
 
-def _performance_claims(perf) -> list[Claim]:
-    p = perf.get("Hinf")
+_DESIGNS = ("H2", "Hinf", "Ks")
+
+
+def _nominal_verdict(p, lim, effort: float) -> tuple[str, str]:
+    """(verdict, why) of ||w_p S||_inf < 1 for a controller whose peak is not below 1."""
+    if lim is None or isinstance(lim, Failure):
+        return "fails", "" if lim is None else f"; best possible not computed: {lim}"
+    if lim.analytic >= 1:
+        return "impossible", (f"; impossible for every stabilizing controller: {lim.reason} "
+                              "(proof in docs/paper-reproduction.md)")
+    if lim.lower >= 1:
+        return "impossible", (f"; no stabilizing controller reaches ||[w_p S; w_u K S]||_inf "
+                              f"below {lim.lower:.4g} (certified infeasible level) with "
+                              f"w_u = 1/{effort:g}: not with at most {effort:g} V on an "
+                              "actuator per volt on a sensor")
+    if lim.achieved < 1:
+        return "achievable", (f"; fails for this controller but is achievable: the optimal "
+                              f"mixed-sensitivity design reaches {lim.achieved:.4g}")
+    return "fails", (f"; best possible in [{lim.lower:.4g}, {lim.achieved:.4g}] (undecided "
+                     "whether 1 is reachable)")
+
+
+def _performance_claims(perf, limits, study) -> list[Claim]:
+    """The paper's nominal and robust performance claims (Section 3.5: its Ks controller;
+    the H-infinity controller when Ks is disabled), each with a verdict."""
+    name = "Ks" if "Ks" in perf else "Hinf"
+    p = perf.get(name)
     if p is None or isinstance(p, Failure):
-        return [Claim("Hinf: nominal and robust performance (paper: 0.13 and 0.859)", False,
-                      str(p) if p else "not computed")]
-    why = ("" if p.nominal_peak < 1 else "; with the rate sensor S stays near 1 where the "
-           "loop gain is small, so a weight above 1 there cannot be met (errata in "
-           "docs/paper-reproduction.md)")
+        return [Claim(f"{name}: nominal and robust performance (paper: 0.13 and 0.859)", False,
+                      str(p) if p else "not computed", "fails")]
+    lim = limits.get(study.weights.performance)
     band = p.band_peaks or {}
+    holds_n = bool(p.nominal_peak < 1)
+    verdict_n, why = ("holds", "") if holds_n else _nominal_verdict(p, lim, study.ks.effort)
+    if p.peak_upper < 1:
+        verdict_r, why_r = "holds", ""
+    elif verdict_n == "impossible" and lim is not None and lim.analytic >= 1:
+        verdict_r, why_r = "impossible", ("; impossible for every controller, since mu >= "
+                                          "||w_p S||_inf (the nominal plant is in the box)")
+    elif p.peak_lower >= 1:
+        verdict_r, why_r = "fails", "; fails for this controller (certified lower bound >= 1)"
+    else:
+        verdict_r, why_r = "fails", "; undecided for this controller (1 lies in the interval)"
     return [
-        Claim("Hinf: nominal performance ||w_p S||_inf < 1 (paper: 0.13)",
-              bool(p.nominal_peak < 1), f"peak {p.nominal_peak:.4g} at "
-              f"{p.nominal_peak_frequency:.4g} rad/s; on the band {p.band}: "
-              f"{band.get('nominal', float('nan')):.4g}{why}"),
-        Claim("Hinf: robust performance mu < 1 (paper: 0.859)", bool(p.peak_upper < 1),
+        Claim(f"{name}: nominal performance ||w_p S||_inf < 1 (paper: 0.13)", holds_n,
+              f"peak {p.nominal_peak:.4g} at {p.nominal_peak_frequency:.4g} rad/s; on the "
+              f"band {p.band}: {band.get('nominal', float('nan')):.4g}{why}", verdict_n),
+        Claim(f"{name}: robust performance mu < 1 (paper: 0.859)", bool(p.peak_upper < 1),
               f"mu peak in [{p.peak_lower:.4g}, {p.peak_upper:.4g}] at "
               f"{p.peak_frequency:.4g} rad/s; on the band: upper "
-              f"{band.get('mu_upper', float('nan')):.4g}"),
+              f"{band.get('mu_upper', float('nan')):.4g}{why_r}", verdict_r),
     ]
 
 
 def _claims(result_parts, study) -> tuple[Claim, ...]:
-    rs, loads, spill, outcomes, perf = result_parts
+    rs, loads, spill, outcomes, perf, limits = result_parts
     claims = []
-    for name in ("H2", "Hinf"):
+    for name in ("H2", "Hinf") + (("Ks",) if "Ks" in outcomes else ()):
         m = rs.get(name)
         if m is None or isinstance(m, Failure):
             claims.append(Claim(f"{name}: robust stability for the study's uncertainty "
@@ -152,7 +186,7 @@ def _claims(result_parts, study) -> tuple[Claim, ...]:
                                 "(margin > 1)", lo > 1.0,
                                 f"margin in [{lo:.4g}, {hi:.4g}]"))
     for lname, per in loads.items():
-        for name in ("H2", "Hinf"):
+        for name in _DESIGNS:
             if name in per:
                 o = per[name]
                 red = o.rms_reduction
@@ -165,13 +199,13 @@ def _claims(result_parts, study) -> tuple[Claim, ...]:
     vmax = max((o.voltage_peak_v for per in loads.values() for o in per.values()), default=0.0)
     claims.append(Claim(f"Applied voltages stay within +-{limit:g} V", vmax <= limit * (1 + 1e-12),
                         f"largest applied voltage {vmax:.4g} V"))
-    for name in ("H2", "Hinf"):
+    for name in _DESIGNS:
         if name in spill:
             v = spill[name]
             claims.append(Claim(f"{name}: the truth-model ({v.truth_elements} elements) closed "
                                 "loop is stable (no spillover instability)", v.stable,
                                 f"max real part of closed-loop poles {v.max_real_part:.4g} 1/s"))
-    return tuple(claims + _performance_claims(perf))
+    return tuple(claims + _performance_claims(perf, limits, study))
 
 
 @with_blas_threads
@@ -196,7 +230,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
     t0 = time.perf_counter()
     clock, errors = _Clock(progress), {}
     # the mu workers start now, so that their imports overlap the model and design phases
-    expected = 2 * (int(study.h2.enabled) + int(study.hinf.enabled))
+    expected = 2 * (int(study.h2.enabled) + int(study.hinf.enabled) + int(study.ks.enabled))
     with MuPhase(default_workers(expected) if workers is None else workers) as mu:
         clock.start("model")
         model, truth, conv = _model_phase(study)
@@ -208,7 +242,8 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
                              voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
         weight = performance_weight(study, model)
         clock.start("design")
-        designs = design_controllers(study, P, up, errors)
+        designs = design_controllers(study, P, up, errors, weight)
+        limits = performance_limits(study, P, model)
         outcomes = {name: closed_loop_outcome(name, K, P, err)
                     for name, (K, err) in designs["controllers"].items()}
         # DVF on collocated rate sensors is passive: stable for every positive M, D, K, so
@@ -234,8 +269,9 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         frequencies_hz=model.natural_frequencies(model.n_coords),
         truth_frequencies_hz=truth.natural_frequencies(min(20, truth.n_coords)),
         mesh_convergence=conv, plant=P, uncertain=up, hinf_plant=designs["hinf_plant"],
-        weight=weight, h2=designs["h2"], hinf=designs["hinf"], controllers=outcomes,
+        weight=weight, h2=designs["h2"], hinf=designs["hinf"], ks=designs["ks"],
+        limits=limits, controllers=outcomes,
         robust_stability=rs, performance=perf, sensitivity=sens, sampling=samples,
-        loads=loads, spillover=spill, claims=_claims((rs, loads, spill, outcomes, perf), study),
+        loads=loads, spillover=spill, claims=_claims((rs, loads, spill, outcomes, perf, limits), study),
         assumptions=study.assumptions(), timings_s=dict(clock.timings),
         provenance=_provenance(study), errors=errors)

@@ -19,7 +19,7 @@ from ..beam.spec import ModalDamping, SmartBeam, check_number
 from ..errors import ConfigError
 from ..simulation.loads import Impulse, PeriodicImpulse, Sinusoid, WhiteNoise
 
-__all__ = ["Study", "Weights", "H2Design", "HinfDesign", "DVFDesign", "LoadCase", "Analysis",
+__all__ = ["Study", "Weights", "H2Design", "HinfDesign", "KsDesign", "DVFDesign", "LoadCase", "Analysis",
            "Uncertainty", "paper_study", "ASSUMPTIONS", "LOAD_KINDS"]
 
 LOAD_KINDS = ("impulse", "sinusoid", "periodic-impulse", "white-noise")
@@ -108,6 +108,32 @@ class HinfDesign:
         r = check_number("hinf.rtol", self.rtol)
         if not 1e-10 <= r <= 0.1:
             raise ConfigError("hinf.rtol", self.rtol, "must be in [1e-10, 0.1]")
+
+
+@dataclass(frozen=True)
+class KsDesign:
+    """The paper's Section 3.5 H-infinity design against the sensitivity weight ("Ks").
+
+    Mixed sensitivity (:func:`~smartbeam.mixsyn`): minimize ||[w_p S; w_u K S]||_inf with the
+    study's performance weight w_p on S = (I - G K)^-1 and the effort weight w_u = 1 / effort
+    on K S, at ``backoff`` times the optimal gamma. ``effort`` in V/V states w_u physically: a
+    1 V disturbance on a sensor signal may command at most ``effort`` V on an actuator
+    (default 500 V/V, the actuator limit per volt of sensor signal).
+    """
+
+    enabled: bool = True
+    effort: float = 500.0
+    backoff: float = 1.05
+    rtol: float = 1e-4
+
+    def __post_init__(self):
+        check_number("ks.effort", self.effort, unit="V/V")
+        b = check_number("ks.backoff", self.backoff)
+        if b < 1.0:
+            raise ConfigError("ks.backoff", self.backoff, "must be >= 1 (1 = optimal)")
+        r = check_number("ks.rtol", self.rtol)
+        if not 1e-10 <= r <= 0.1:
+            raise ConfigError("ks.rtol", self.rtol, "must be in [1e-10, 0.1]")
 
 
 @dataclass(frozen=True)
@@ -214,6 +240,7 @@ class Study:
     weights: Weights = field(default_factory=Weights)
     h2: H2Design = field(default_factory=H2Design)
     hinf: HinfDesign = field(default_factory=HinfDesign)
+    ks: KsDesign = field(default_factory=KsDesign)
     dvf: DVFDesign = field(default_factory=DVFDesign)
     loads: tuple[LoadCase, ...] = ()
     analysis: Analysis = field(default_factory=Analysis)
@@ -398,6 +425,12 @@ def _design_texts(study: Study) -> list[str]:
         out.append(f"Performance weight: vibration-suppression band-pass {_g(k)}*(2*{_g(z)}*s*w1)"
                    f"/(s^2 + 2*{_g(z)}*s*w1 + w1^2) at the first mode (gain {_g(k)} at w1), "
                    "not Eq. 3.26, which no stabilizing controller can meet with a rate sensor.")
+    ks = study.ks
+    out.append(f"Ks (the paper's Section 3.5 design): mixed sensitivity min ||[w_p S; w_u K S]||"
+               f"_inf on the sensor-to-actuator plant, w_u = 1/{_g(ks.effort)} (a 1 V "
+               f"disturbance on a sensor may command at most {_g(ks.effort)} V on an "
+               f"actuator), designed at {_g(ks.backoff)} times the optimal gamma."
+               if ks.enabled else "Ks (mixed-sensitivity) design: disabled.")
     out.append(f"Direct velocity feedback baseline: u = {_g(study.dvf.gain)} y on every patch "
                "(V per sensor volt; on the paper's beam 50 makes the sampled loop chatter at "
                "the limit)." if study.dvf.enabled else

@@ -43,6 +43,32 @@ def _performance(p, key):
             "holds": p.robust_performance}
 
 
+def _best_possible(result) -> dict:
+    """spec -> [certified lower bound, achieved] of inf_K ||[w_p S; w_u K S]||_inf, with the
+    plant-forced bound and its reason; "achieved" is the optimal mixed-sensitivity design's
+    norm (the study's Ks, designed at a back-off, reaches ``ks.achieved``)."""
+    out = {}
+    for spec, lim in (getattr(result, "limits", None) or {}).items():
+        if isinstance(lim, Failure):
+            out[spec] = {"bounds": [np.nan, np.nan], "error": str(lim)}
+            continue
+        out[spec] = {"bounds": [lim.lower, lim.achieved], "analytic": lim.analytic,
+                     "analytic_frequency_rad_s": lim.analytic_frequency,
+                     "reason": lim.reason if lim.analytic > 1e-9 else None,
+                     "impossible": bool(lim.lower >= 1 or lim.analytic >= 1),
+                     "achievable": bool(lim.achieved < 1)}
+    return out
+
+
+def _ks(result) -> dict:
+    ks = getattr(result, "ks", None)
+    if ks is None:
+        return {"gamma": np.nan, "gamma_opt": np.nan, "achieved": np.nan,
+                "gamma_bracket": [np.nan, np.nan]}
+    return {"gamma": ks.gamma, "gamma_opt": ks.gamma_opt, "achieved": ks.achieved,
+            "gamma_bracket": list(ks.gamma_bracket), "effort_v_per_v": result.study.ks.effort}
+
+
 def _loads(result) -> dict:
     out = {}
     for lname, per in result.loads.items():
@@ -71,6 +97,7 @@ def summarize(result) -> dict:
         "truth_natural_frequencies_hz": result.truth_frequencies_hz,
         "mesh_convergence_hz": {str(k): v for k, v in result.mesh_convergence.items()},
         "h2": {"norm": h2.norm if h2 else np.nan, "achieved": h2.achieved if h2 else np.nan},
+        "ks": _ks(result),
         "hinf": {"gamma": hinf.gamma if hinf else np.nan,
                  "gamma_opt": hinf.gamma_opt if hinf else np.nan,
                  "achieved": hinf.achieved if hinf else np.nan,
@@ -79,15 +106,21 @@ def summarize(result) -> dict:
         "robust_stability": {"controller": head, **_margin(result.robust_stability.get(head)),
                              "per_controller": {k: _margin(v) for k, v in
                                                 result.robust_stability.items()}},
-        "nominal_performance": {"controller": head, **_performance(perf, "nominal")},
-        "robust_performance": {"controller": head, **_performance(perf, "robust")},
+        "nominal_performance": {"controller": head, **_performance(perf, "nominal"),
+                                "per_controller": {k: _performance(v, "nominal") for k, v in
+                                                   result.performance.items()},
+                                "best_possible": _best_possible(result)},
+        "robust_performance": {"controller": head, **_performance(perf, "robust"),
+                               "per_controller": {k: _performance(v, "robust") for k, v in
+                                                  result.performance.items()}},
         "loads": _loads(result),
         "spillover": {"stable": all(v.stable for k, v in result.spillover.items()
-                                    if k in ("H2", "Hinf")),
+                                    if k in ("H2", "Hinf", "Ks")),
                       "per_controller": {k: {"stable": v.stable,
                                              "max_real_part": v.max_real_part}
                                          for k, v in result.spillover.items()}},
-        "claims": [{"claim": c.text, "holds": c.holds, "detail": c.detail}
+        "claims": [{"claim": c.text, "holds": c.holds, "detail": c.detail,
+                    "verdict": c.verdict or ("holds" if c.holds else "fails")}
                    for c in result.claims],
         "assumptions": list(result.assumptions),
         "errors": error_texts(result.errors),
