@@ -123,26 +123,37 @@ def paper_comparison(summary: dict, result) -> list[Row]:
                     "uncertain matrices (balanced here); the paper's is not given."))
     wtext, mag = _weight_text(result)
     hi = result.study.analysis.band_rad_s[1]
-    nom, nom_b = get(summary, "nominal_performance.peak"), get(summary,
-                                                               "nominal_performance.peak_band")
-    rows.append(Row("Nominal performance peak", "0.13", f"{fmt(nom)} (whole axis), "
-                    f"{fmt(nom_b)} (band {fmt(list(result.study.analysis.band_rad_s))} rad/s)",
+    pc = "Ks" if "Ks" in (get(summary, "robust_performance.per_controller") or {}) else None
+    nkey = f"nominal_performance.per_controller.{pc}" if pc else "nominal_performance"
+    rkey = f"robust_performance.per_controller.{pc}" if pc else "robust_performance"
+    who = pc or get(summary, "nominal_performance.controller", "Hinf")
+    nom, nom_b = get(summary, f"{nkey}.peak"), get(summary, f"{nkey}.peak_band")
+    best = get(summary, f"nominal_performance.best_possible.{result.study.weights.performance}"
+               ) or {}
+    best_text = (f"; best possible for every controller {fmt(best.get('bounds'))} "
+                 f"(w\u1d64 = 1/{result.study.ks.effort:g})" if best.get("bounds") else "")
+    rows.append(Row(f"Nominal performance peak ({who})", "0.13",
+                    f"{fmt(nom)} (whole axis), "
+                    f"{fmt(nom_b)} (band {fmt(list(result.study.analysis.band_rad_s))} rad/s)"
+                    + best_text,
                     _close(nom_b, 0.13) if result.study.weights.performance == "paper" else None,
                     f"This run uses {wtext}. With Eq. 3.26, |w\u209a(0)| = 1000 and S(0) = I "
-                    "for a rate sensor, so the whole-axis peak is \u2265 1000; 0.13 = "
+                    "for a rate sensor, so the whole-axis peak is \u2265 1000 for every "
+                    "controller (proven: Performance, What no controller can do); 0.13 = "
                     f"|w\u209a(j{hi:g})| of Eq. 3.26 points to a grid ending at {hi:g} rad/s"
                     + (f" (here |w\u209a(j{hi:g})| = {fmt(mag, 3)})." if not math.isnan(mag)
                        else ".")))
-    rp, rp_b = get(summary, "robust_performance.peak"), get(summary,
-                                                            "robust_performance.peak_band")
-    rows.append(Row("Robust performance peak", "0.859", f"{fmt(rp)} (whole axis), {fmt(rp_b)} "
+    rp, rp_b = get(summary, f"{rkey}.peak"), get(summary, f"{rkey}.peak_band")
+    rows.append(Row(f"Robust performance peak ({who})", "0.859",
+                    f"{fmt(rp)} (whole axis), {fmt(rp_b)} "
                     "(band)", None, "Depends on the weight and the uncertainty, neither of "
                     "which the paper's number can be traced to (see above)."))
     rows.append(Row("\u03c3\u0304(S) below 1/|w\u209a|", "at all frequencies (Figure 19)",
                     fmt(get(summary, "nominal_performance.holds")), get(
                         summary, "nominal_performance.holds"), "Equivalent to nominal "
                     "performance peak < 1 with the weight used."))
-    stab = {c: get(summary, f"controllers.{c}.stable") for c in ("H2", "Hinf")}
+    stab = {c: get(summary, f"controllers.{c}.stable") for c in ("H2", "Hinf", "Ks")
+            if get(summary, f"controllers.{c}") is not None}
     rows.append(Row("Closed-loop stability", "both strategies asymptotically stable",
                     ", ".join(f"{c}: {fmt(v)}" for c, v in stab.items()),
                     all(v is True for v in stab.values()), "Nominal design model."))
@@ -165,14 +176,14 @@ def _load_rows(summary, result):
     loads = summary.get("loads") or {}
     red = []
     for lname, per in loads.items():
-        parts = [f"{c} {fmt(get(per, f'{c}.rms_reduction'), 3)}\u00d7" for c in ("H2", "Hinf")
-                 if c in per]
+        parts = [f"{c} {fmt(get(per, f'{c}.rms_reduction'), 3)}\u00d7"
+                 for c in ("H2", "Hinf", "Ks") if c in per]
         red.append(f"{lname.replace('_', ' ')}: {', '.join(parts)}")
     vmax = max((_num(get(per, f"{c}.voltage_peak_v")) for per in loads.values() for c in per
                 if c != "none"), default=math.nan)
     limit = result.study.analysis.voltage_limit
     allred = all(_num(get(per, f"{c}.rms_reduction")) > 1 for per in loads.values()
-                 for c in ("H2", "Hinf") if c in per)
+                 for c in ("H2", "Hinf", "Ks") if c in per)
     return [
         Row("Vibration reduced under the four loads", "yes (Figures 6\u201317, no numbers)",
             "tip RMS reduced by " + "; ".join(red), allred if loads else None,

@@ -1,21 +1,23 @@
 """The study report: one self-contained ``report.html`` (figures embedded as base64 PNG).
 
 Order: the summary table first, then the paper's order: model and frequencies (with mesh
-convergence), H2 design, H-infinity design, robustness (Figure 18), performance (Figures
-19-20), time responses (Figures 6-17 and the voltages), spillover, "Paper versus this run",
-the claims, the assumptions, and a closing note. No scripts, no external resources.
+convergence), H2 design, H-infinity design, the Ks mixed-sensitivity design, robustness
+(Figure 18), performance (Figures 19-20), time responses (Figures 6-17 and the voltages),
+spillover, "Paper versus this run", the claims, the assumptions, and a closing note. No
+scripts, no external resources.
 """
 
 from __future__ import annotations
 
 import base64
 import datetime as _dt
-import html
 import io
 
 from ..study.result import error_texts
+from ._html_base import esc, table, yes
 from .comparison import fmt, get, paper_comparison
 from .figures import DPI
+from .html_performance import ks_body, performance_body
 
 __all__ = ["render_html", "figure_png", "CSS"]
 
@@ -40,6 +42,7 @@ code{font-size:13px;background:#f4f4f4;padding:0 3px}small{color:#666}
 
 _SECTIONS = (("summary", "Summary"), ("model", "Model and natural frequencies"),
              ("h2", "H\u2082 design"), ("hinf", "H\u221e design"),
+             ("ks", "Ks: mixed-sensitivity design"),
              ("robustness", "Robust stability"), ("performance", "Performance"),
              ("time", "Time responses"), ("spillover", "Spillover"),
              ("paper", "Paper versus this run"), ("claims", "Claims"),
@@ -53,26 +56,7 @@ def figure_png(fig, dpi=None) -> bytes:
     return buf.getvalue()
 
 
-def _e(x) -> str:
-    return html.escape(str(x), quote=True)
-
-
-def _yes(v) -> str:
-    if v is None:
-        return '<span class="na">\u2014</span>'
-    return '<span class="yes">\u2713 yes</span>' if v else '<span class="no">\u2717 no</span>'
-
-
-def _table(header, rows, numeric=()) -> str:
-    h = "".join(f"<th>{_e(c)}</th>" for c in header)
-    body = []
-    for r in rows:
-        cells = []
-        for j, c in enumerate(r):
-            cls = ' class="n"' if j in numeric else ""
-            cells.append(f"<td{cls}>{c}</td>")
-        body.append("<tr>" + "".join(cells) + "</tr>")
-    return f"<table><thead><tr>{h}</tr></thead><tbody>{''.join(body)}</tbody></table>"
+_e, _yes, _table = esc, yes, table
 
 
 def _figure(entry, png: bytes, number: int) -> str:
@@ -110,7 +94,7 @@ def _summary_rows(s: dict, result) -> list:
     ]
     for lname, per in (s.get("loads") or {}).items():
         parts = [f"{c} {fmt(get(per, f'{c}.rms_reduction'), 3)}\u00d7" for c in
-                 ("DVF", "H2", "Hinf") if c in per]
+                 ("DVF", "H2", "Hinf", "Ks") if c in per]
         v = max((get(per, f"{c}.voltage_peak_v") for c in per if c != "none"),
                 key=lambda x: x if isinstance(x, int | float) else -1, default=None)
         rows.append((f"Tip RMS reduction, {lname.replace('_', ' ')} load (peak voltage)",
@@ -255,25 +239,6 @@ def _robust_body(s, result, figs) -> str:
                          numeric=(1, 2, 3)) + figs("robustness")
 
 
-def _performance_body(s, result, figs) -> str:
-    np_, rp = s.get("nominal_performance") or {}, s.get("robust_performance") or {}
-    band = result.study.analysis.band_rad_s
-    lines = [("nominal performance peak \u2016w\u209a S\u2016\u221e", fmt(np_.get("peak")),
-              fmt(np_.get("peak_band")), "0.13"),
-             ("robust performance peak \u03bc [lower, upper]", fmt(rp.get("peak")),
-              fmt(rp.get("peak_band")), "0.859"),
-             ("unstructured bound peak", fmt(rp.get("unstructured_peak")), "\u2014", "\u2014")]
-    w = result.study.weights
-    text = (f"<p>Controller {_e(np_.get('controller', ''))}; weight: "
-            + ("the paper's Eq. 3.26." if w.performance == "paper" else
-               f"vibration-suppression band-pass, gain {w.performance_gain:g} at the first mode "
-               "(Eq. 3.26 cannot be met with the rate sensor: see Paper versus this run).")
-            + "</p>")
-    return text + _table(["quantity", "whole axis", f"band {fmt(list(band))} rad/s", "paper"],
-                         [tuple(_e(x) for x in r) for r in lines],
-                         numeric=(1, 2, 3)) + figs("performance")
-
-
 def _time_body(s, result, figs) -> str:
     rows = []
     for lname, per in (s.get("loads") or {}).items():
@@ -370,14 +335,16 @@ def render_html(result, summary: dict, figures=(), pngs=None) -> str:
         _section("model", _model_body(s, result, figs)),
         _section("h2", _design_body(s, result, "H2", figs)),
         _section("hinf", _design_body(s, result, "Hinf", figs)),
+        _section("ks", ks_body(s, result)),
         _section("robustness", _robust_body(s, result, figs)),
-        _section("performance", _performance_body(s, result, figs)),
+        _section("performance", performance_body(s, result, figs)),
         _section("time", _time_body(s, result, figs)),
         _section("spillover", _spill_body(s, result)),
         _section("paper", _paper_body(s, result)),
-        _section("claims", _table(["claim", "holds", "detail"],
+        _section("claims", _table(["claim", "holds", "verdict", "detail"],
                                   [(_e(c["claim"]), _yes(c.get("holds")),
-                                    _e(c.get("detail", ""))) for c in claims])),
+                                    _e(c.get("verdict", "")), _e(c.get("detail", "")))
+                                   for c in claims])),
         _section("assumptions", "<p>Values the paper does not give, chosen here:</p><ol>"
                  + "".join(f"<li>{_e(a)}</li>" for a in s.get("assumptions") or []) + "</ol>"),
         _section("closing", _closing(s) + _footer(s)),

@@ -24,7 +24,7 @@ TIME_CONTROLLERS = ("H2", "Hinf")
 #: paper figure numbers of (load, kind): nodes with H2, tip with H2, tip with H-infinity
 PAPER_FIGURES = {"white_noise": (6, 7, 14), "sinusoid": (8, 9, 15),
                  "periodic_impulse": (10, 11, 16), "impulse": (12, 13, 17)}
-_NAMES = {"H2": "H\u2082", "Hinf": "H\u221e", "DVF": "DVF", "none": "free"}
+_NAMES = {"H2": "H\u2082", "Hinf": "H\u221e", "Ks": "Ks", "DVF": "DVF", "none": "free"}
 
 
 @dataclass(frozen=True, eq=False)

@@ -272,6 +272,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         weight=weight, h2=designs["h2"], hinf=designs["hinf"], ks=designs["ks"],
         limits=limits, controllers=outcomes,
         robust_stability=rs, performance=perf, sensitivity=sens, sampling=samples,
-        loads=loads, spillover=spill, claims=_claims((rs, loads, spill, outcomes, perf, limits), study),
+        loads=loads, spillover=spill,
+        claims=_claims((rs, loads, spill, outcomes, perf, limits), study),
         assumptions=study.assumptions(), timings_s=dict(clock.timings),
         provenance=_provenance(study), errors=errors)

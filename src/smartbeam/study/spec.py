@@ -19,8 +19,8 @@ from ..beam.spec import ModalDamping, SmartBeam, check_number
 from ..errors import ConfigError
 from ..simulation.loads import Impulse, PeriodicImpulse, Sinusoid, WhiteNoise
 
-__all__ = ["Study", "Weights", "H2Design", "HinfDesign", "KsDesign", "DVFDesign", "LoadCase", "Analysis",
-           "Uncertainty", "paper_study", "ASSUMPTIONS", "LOAD_KINDS"]
+__all__ = ["Study", "Weights", "H2Design", "HinfDesign", "KsDesign", "DVFDesign", "LoadCase",
+           "Analysis", "Uncertainty", "paper_study", "ASSUMPTIONS", "LOAD_KINDS"]
 
 LOAD_KINDS = ("impulse", "sinusoid", "periodic-impulse", "white-noise")
 

@@ -56,6 +56,7 @@ def _best_possible(result) -> dict:
                      "analytic_frequency_rad_s": lim.analytic_frequency,
                      "reason": lim.reason if lim.analytic > 1e-9 else None,
                      "impossible": bool(lim.lower >= 1 or lim.analytic >= 1),
+                     "plant_forced": bool(lim.analytic >= 1),
                      "achievable": bool(lim.achieved < 1)}
     return out
 
