@@ -32,12 +32,11 @@ makes it 1. Only perturbations passing :func:`verify_perturbation` are returned.
 from __future__ import annotations
 
 import time
-import warnings
 
 import numpy as np
-import scipy.linalg as sla
 
 from ..systems.blocks import ComplexFull, RealRepeated, Structure
+from ._lapack import lu_factor, lu_solve, vnorm
 from ._svd import norm2, svd
 
 __all__ = ["power_lower", "power_search", "verify_perturbation"]
@@ -68,7 +67,7 @@ class _Blocks:
         for i, k in enumerate(self.kinds):
             ai, zi = a[self.cs[i]], z[self.rs[i]]
             if k == "f":
-                na, nz = np.linalg.norm(ai), np.linalg.norm(zi)
+                na, nz = vnorm(ai), vnorm(zi)
                 if na > _TINY and nz > _TINY:
                     out[i] = (zi / nz, ai / na)
             elif k == "c":
@@ -76,7 +75,7 @@ class _Blocks:
                 if abs(g) > _TINY:
                     out[i] = g / abs(g)
             elif step:
-                den = np.linalg.norm(ai) * np.linalg.norm(zi)
+                den = vnorm(ai) * vnorm(zi)
                 if den > _TINY:
                     out[i] = float(np.clip(out[i] + np.vdot(zi, ai).real / den, -1.0, 1.0))
         return out
@@ -131,16 +130,15 @@ def inverse_iteration(A, x, y, iters: int = 8, strict: bool = False):
     ``strict``: None unless it settled within ``iters`` steps."""
     n = A.shape[0]
     try:
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", sla.LinAlgWarning)
-            lu = sla.lu_factor(A - np.eye(n), check_finite=False)
+        lu = lu_factor(A - np.eye(n))
     except (ValueError, np.linalg.LinAlgError):
         return None
+    x, y = np.asarray(x), np.asarray(y)
     lam = None
     for j in range(iters):
-        x = sla.lu_solve(lu, x, check_finite=False)
-        y = sla.lu_solve(lu, y, trans=2, check_finite=False)
-        nx, ny = np.linalg.norm(x), np.linalg.norm(y)
+        x = lu_solve(lu, x)
+        y = lu_solve(lu, y, trans=2)
+        nx, ny = vnorm(x), vnorm(y)
         if not (np.isfinite(nx) and np.isfinite(ny)) or nx == 0 or ny == 0:
             return None
         x, y = x / nx, y / ny
@@ -200,19 +198,19 @@ def _iterate(M, B: _Blocks, parts, a, z, n_iter: int, deadline: float, tol: floa
     for k in range(1, n_iter + 1):  # noqa: B007 (k is returned)
         parts = B.align(parts, a, z, step=True)
         an = M @ B.apply(parts, a)
-        na = np.linalg.norm(an)
+        na = vnorm(an)
         if na <= _TINY:
             break
         an /= na
         parts = B.align(parts, an, z, step=False)
         zn = Mh @ B.apply(parts, z, adjoint=True)
-        nz = np.linalg.norm(zn)
+        nz = vnorm(zn)
         if nz <= _TINY:
             break
         zn /= nz
         calm = calm + 1 if (abs(na - prev[0]) <= rtol * na
                             and abs(nz - prev[1]) <= rtol * nz) else 0
-        done = calm >= 2 or np.linalg.norm(an - a) + np.linalg.norm(zn - z) < tol
+        done = calm >= 2 or vnorm(an - a) + vnorm(zn - z) < tol
         a, z, prev = an, zn, (na, nz)
         if done or time.monotonic() > deadline:
             break

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, replace
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
@@ -59,16 +60,28 @@ class UpperState:
         return Msq if self.t is None else (self.t[:, None] * Msq) / self.t[None, :]
 
 
-def initial_state(sq: Square, Msq: np.ndarray) -> UpperState:
-    """Osborne balancing of |M|^2 per scalar (per block for full blocks), as the fixed
-    pre-scaling ``t`` of the state; the parameters start at D' = I, G' = 0."""
+@lru_cache(maxsize=32)
+def _balancing_groups(kinds: tuple, sizes: tuple):
+    """(S, g, x0) of :func:`initial_state` for a structure: the group indicator matrix, each
+    scalar's group and the balanced start's diagonal parameters (D' = I, G' = 0)."""
     groups = np.concatenate([np.full(k, i) if kind == "f" else
                              np.arange(k) + 0.5 + i * 10**6
-                             for i, (kind, k) in enumerate(zip(sq.kinds, sq.sizes,
-                                                               strict=True))])
+                             for i, (kind, k) in enumerate(zip(kinds, sizes, strict=True))])
     _, g = np.unique(groups, return_inverse=True)
     S = np.zeros((len(g), g.max() + 1))
     S[np.arange(len(g)), g] = 1.0
+    par = param_for(kinds, sizes, False)
+    x = np.zeros(par.size)
+    x[:par.pD] = np.linalg.lstsq(par.Ddiag, np.ones(par.N), rcond=None)[0]
+    for a in (S, g, x):
+        a.setflags(write=False)
+    return S, g, normalize(par, x)
+
+
+def initial_state(sq: Square, Msq: np.ndarray) -> UpperState:
+    """Osborne balancing of |M|^2 per scalar (per block for full blocks), as the fixed
+    pre-scaling ``t`` of the state; the parameters start at D' = I, G' = 0."""
+    S, g, x0 = _balancing_groups(tuple(sq.kinds), tuple(sq.sizes))
     A = S.T @ (np.abs(Msq) ** 2) @ S
     np.fill_diagonal(A, 0.0)
     tiny = 1e-300
@@ -84,10 +97,7 @@ def initial_state(sq: Square, Msq: np.ndarray) -> UpperState:
         if done:
             break
     v = np.clip(v, 1e-12, 1e12)
-    par = param_for(sq.kinds, sq.sizes, False)
-    x = np.zeros(par.size)
-    x[:par.pD] = np.linalg.lstsq(par.Ddiag, np.ones(par.N), rcond=None)[0]
-    return UpperState(False, normalize(par, x), t=np.sqrt(v[g]))
+    return UpperState(False, x0.copy(), t=np.sqrt(v[g]))
 
 
 def to_full(sq: Square, st: UpperState) -> UpperState:

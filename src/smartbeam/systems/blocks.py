@@ -20,6 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass
+from functools import cached_property
 
 import numpy as np
 
@@ -128,33 +129,33 @@ class Structure:
 
     blocks: tuple[Block, ...]
 
-    @property
+    @cached_property
     def delta_shape(self) -> tuple[int, int]:
         return (sum(b.shape[0] for b in self.blocks), sum(b.shape[1] for b in self.blocks))
 
-    @property
+    @cached_property
     def m_shape(self) -> tuple[int, int]:
         """Shape ``(m, n)`` that ``M`` must have."""
         n, m = self.delta_shape
         return (m, n)
 
-    @property
+    @cached_property
     def row_slices(self) -> tuple[slice, ...]:
         return _slices([b.shape[0] for b in self.blocks])
 
-    @property
+    @cached_property
     def col_slices(self) -> tuple[slice, ...]:
         return _slices([b.shape[1] for b in self.blocks])
 
-    @property
+    @cached_property
     def is_square(self) -> bool:
         return all(b.shape[0] == b.shape[1] for b in self.blocks)
 
-    @property
+    @cached_property
     def has_real(self) -> bool:
         return any(isinstance(b, RealRepeated) for b in self.blocks)
 
-    @property
+    @cached_property
     def has_complex(self) -> bool:
         return any(not isinstance(b, RealRepeated) for b in self.blocks)
 
