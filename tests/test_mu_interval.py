@@ -114,3 +114,23 @@ def test_no_false_certificate_below_the_spike_in_other_realizations(seed):
         c = certify_axis(sys, [sb.RealRepeated(1)], level, max_intervals=400)
         assert not c.guaranteed or c.level >= 2.0
     assert certify_axis(sys, [sb.RealRepeated(1)], 2.002, max_intervals=400).guaranteed
+
+
+def test_mu_response_guaranteed_flag_never_certifies_below_the_spike():
+    sys, wc, _ = spike_loop()
+    blocks = [sb.RealRepeated(1)]
+    grid = sb.mu_response(sys, blocks)
+    assert not grid.guaranteed and "certify=True" in grid.guarantee
+    r = sb.mu_response(sys, blocks, certify=True)
+    # the grid says ~0; the exact mu is 2 at w_c: no whole-axis level below 2 may be claimed
+    assert r.peak_upper < 0.01
+    assert (not r.guaranteed and np.isnan(r.certified_level)) or r.certified_level >= 2.0
+    assert r.guaranteed or "rad/s" in r.guarantee
+
+
+def test_mu_response_guaranteed_on_a_resonance():
+    A = np.array([[0.0, 1.0], [-1.0, -0.02]])          # zeta = 0.01: |M| peaks at 50.0025
+    r = sb.mu_response((A, [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]), [sb.ComplexFull(1, 1)],
+                       certify=True)
+    exact = 1.0 / (0.02 * np.sqrt(1 - 0.01**2))
+    assert r.guaranteed and exact <= r.certified_level <= 1.03 * exact

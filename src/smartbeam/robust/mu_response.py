@@ -23,6 +23,7 @@ from ..systems._ss import as_arrays
 from ..systems.blocks import as_structure
 from ..systems.freqresp import freqresp
 from ._search import golden_max
+from .guarantee import GRID_ONLY, grid_only, whole_axis
 from .mu import MuBounds, recertify, solve
 
 __all__ = ["MuResponse", "mu_response", "auto_grid"]
@@ -44,6 +45,10 @@ class MuResponse(SummaryRepr, Frozen):
     critical_frequency: float   # where the lower bound peaks (rad/s)
     peak_bounds: MuBounds       # the bounds (with certificate and perturbation) at the peak
     elapsed: float              # wall time in seconds
+    #: True when mu <= ``certified_level`` is certified on the whole axis (``certify=True``)
+    guaranteed: bool = False
+    certified_level: float = float("nan")
+    guarantee: str = GRID_ONLY  # what was certified, or why not
 
     peak_lower_frequency = renamed("critical_frequency", "peak_lower_frequency")
 
@@ -58,6 +63,7 @@ class MuResponse(SummaryRepr, Frozen):
         if b is not None:
             s.row("peak_bounds", f"MuBounds [{num(b.lower)}, {num(b.upper)}], "
                                  f"{structure_text(b.structure)}; {b.method}")
+        s.row("guaranteed", f"{self.guaranteed}: {self.guarantee}")
         s.row("elapsed", f"{self.elapsed:.3g} s")
         return s
 
@@ -167,8 +173,8 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
 
 @with_blas_threads
 def mu_response(sys, blocks, omega=None, *, lower: bool = True, refine: bool = True,
-                max_time: float = 600.0, rtol: float = 1e-3, floor: float = 0.0
-                ) -> MuResponse:
+                max_time: float = 600.0, rtol: float = 1e-3, floor: float = 0.0,
+                certify: bool = False) -> MuResponse:
     r"""Upper and lower bounds on :math:`\mu(G(j\omega))` over frequency.
 
     Parameters
@@ -190,10 +196,17 @@ def mu_response(sys, blocks, omega=None, *, lower: bool = True, refine: bool = T
         Passed to :func:`~smartbeam.mussv`.
     floor : float
         A known lower bound on the peak of mu: upper bounds are not refined below it.
+    certify : bool
+        Follow the sweep by a whole-axis cover with interval certificates
+        (:func:`~smartbeam.robust.guarantee.whole_axis`): ``guaranteed`` and
+        ``certified_level`` then say whether, and at which level, mu is bounded on the
+        whole frequency axis (a grid can miss a narrow real-mu peak). Costs about 0.1 s per
+        interval.
 
     Returns
     -------
     MuResponse
+        ``guaranteed`` is False (``guarantee`` says why) unless ``certify`` succeeded.
 
     Examples
     --------
@@ -241,5 +254,6 @@ def mu_response(sys, blocks, omega=None, *, lower: bool = True, refine: bool = T
         up, lo = np.insert(up, j, bnd.upper), np.insert(lo, j, bnd.lower)
         res.insert(j, bnd)
     i, il = int(np.argmax(up)), int(np.argmax(lo))
+    g = whole_axis(arrays, s, float(up[i]), rtol=rtol) if certify else grid_only()
     return MuResponse(w, up, lo, float(up[i]), float(lo[il]), float(w[i]), float(w[il]),
-                      res[i], time.monotonic() - t0)
+                      res[i], time.monotonic() - t0, g.guaranteed, g.level, g.text)
