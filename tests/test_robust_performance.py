@@ -115,3 +115,28 @@ def test_weight_errors(one_mode):
         sb.robust_performance(up, K, 0.3, band_rad_s=(10.0, 1.0))
     with pytest.raises(ConfigError, match="weight"):
         sb.robust_performance(up, K, "w_p")
+
+
+def test_certify_covers_the_whole_axis_at_or_above_the_sweep_peak():
+    import smartbeam as sb
+    from smartbeam.beam.paper import paper_weight
+
+    model = sb.assemble(sb.paper_beam()).reduced(2)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(stiffness=0.2, damping=0.3))
+    wp = 0.5 * paper_weight() * (1.0 / 1000.0)
+    r = sb.robust_performance(up, 5.0 * np.eye(4), wp, certify=True)
+    plain = sb.robust_performance(up, 5.0 * np.eye(4), wp)
+    assert not plain.guaranteed and "certify=True" in plain.guarantee
+    assert r.peak_upper == plain.peak_upper          # the flag does not move the sweep
+    assert r.guaranteed, r.guarantee
+    assert r.peak_upper <= r.certified_level <= 4.0 * 1.01 * r.peak_upper
+
+
+def test_certify_with_a_callable_weight_says_why_not():
+    import smartbeam as sb
+
+    model = sb.assemble(sb.paper_beam()).reduced(1)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(stiffness=0.2))
+    r = sb.robust_performance(up, 5.0 * np.eye(4), lambda s: 0.5 + 0 * s, omega=[20.8],
+                              certify=True)
+    assert not r.guaranteed and "state-space" in r.guarantee

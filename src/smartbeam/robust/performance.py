@@ -43,6 +43,7 @@ from ..systems.lft import lft_arrays
 from ..systems.norms import hinfnorm
 from ..systems.uncertain import UncertainPlant
 from ._svd import svd
+from .guarantee import GRID_ONLY, Guarantee, grid_only, whole_axis
 from .mu_response import auto_grid
 from .mu_sweep import sweep_response, sweep_system
 
@@ -80,6 +81,10 @@ class RobustPerformance(SummaryRepr, Frozen):
     nominal_performance : bool
     notes : tuple of str
     elapsed : float
+    guaranteed, certified_level, guarantee
+        Whole-axis guarantee (``certify=True``, state-space weight): whether, and at which
+        level, the robust-performance mu is certified on every frequency; ``guarantee`` says
+        what was certified or why not (by default: at the evaluated frequencies only).
     """
 
     omega: np.ndarray
@@ -99,6 +104,10 @@ class RobustPerformance(SummaryRepr, Frozen):
     nominal_performance: bool
     notes: tuple
     elapsed: float
+    #: True when mu <= ``certified_level`` is certified on the whole axis (``certify=True``)
+    guaranteed: bool = False
+    certified_level: float = float("nan")
+    guarantee: str = GRID_ONLY
 
     mu_upper = renamed("upper", "mu_upper")
     mu_lower = renamed("lower", "mu_lower")
@@ -183,7 +192,8 @@ def _weighted(N, nd: int, ny: int, W):
 def robust_performance(uncertain_plant: UncertainPlant, controller,
                        weight: Callable | object, omega=None, band_rad_s=None, *,
                        rtol: float = 1e-3, max_time: float = 600.0,
-                       refine: bool = True, full_curves: bool = False) -> RobustPerformance:
+                       refine: bool = True, full_curves: bool = False,
+                       certify: bool = False) -> RobustPerformance:
     r"""Nominal and robust performance of a controller with a weighted-sensitivity objective.
 
     Parameters
@@ -209,6 +219,10 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         elsewhere ``upper`` is a cheaper certified bound and ``lower`` is 0.
     refine : bool
         Golden-section refinement of the mu peaks between grid points.
+    certify : bool
+        Follow the sweep by a whole-axis cover with interval certificates (state-space
+        weights; :func:`~smartbeam.robust.guarantee.whole_axis`): ``guaranteed`` says whether
+        the robust-performance mu is bounded by ``certified_level`` on every frequency.
 
     Returns
     -------
@@ -262,7 +276,11 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         Gs = freqresp(S, sw.omega)
         nominal = svd(np.moveaxis(Gs, -1, 0), compute_uv=False)[:, 0]
         npk, nf = hinfnorm(S, rtol=1e-6)
+        g = whole_axis(sysw, blocks, sw.peak_upper, rtol=rtol) if certify else grid_only()
     else:
+        g = grid_only() if not certify else Guarantee(
+            False, float("nan"), "a callable weight has no state-space form: the interval "
+            "certificates need one (give w_p as a transfer function)")
         grid = (np.asarray(omega, float).ravel() if omega is not None
                 else np.union1d(auto_grid(N0.A), extra))
 
@@ -298,7 +316,8 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         sigma_max=sw.sigma, nominal_peak=float(npk), nominal_peak_frequency=float(nf),
         peak_upper=sw.peak_upper, peak_lower=sw.peak_lower, peak_frequency=sw.peak_frequency,
         sigma_peak=sw.sigma_peak, band=band, band_peaks=band_peaks, robust_performance=rp,
-        nominal_performance=bool(npk < 1), notes=notes, elapsed=time.monotonic() - t0)
+        nominal_performance=bool(npk < 1), notes=notes, elapsed=time.monotonic() - t0,
+        guaranteed=g.guaranteed, certified_level=g.level, guarantee=g.text)
 
 
 
