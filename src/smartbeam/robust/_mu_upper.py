@@ -89,10 +89,13 @@ def initial_state(sq: Square, Msq: np.ndarray) -> UpperState:
     for _ in range(40):
         row, col = A @ (1.0 / v), A.T @ v
         ok = (row > tiny) & (col > tiny)
-        new = np.where(ok, np.sqrt(np.where(ok, col, 1.0) / np.where(ok, row, 1.0)), v)
+        if ok.all():                               # the same values as the general branch
+            new = np.sqrt(col / row)
+        else:
+            new = np.where(ok, np.sqrt(np.where(ok, col, 1.0) / np.where(ok, row, 1.0)), v)
         new = np.sqrt(new * v)                     # damped Jacobi step
-        new /= np.exp(np.mean(np.log(new)))
-        done = float(np.max(np.abs(np.log(new / v)))) < 1e-2
+        new /= np.exp(np.log(new).sum() / new.size)   # = np.mean, without its dispatch
+        done = float(np.abs(np.log(new / v)).max()) < 1e-2
         v = new
         if done:
             break
