@@ -200,3 +200,35 @@ def test_sampling_agrees_with_robstab_on_the_paper_beam():
         sb.sample_robustness(up, K, n=16, margin=-1.0)
     with pytest.raises(ConfigError, match="nothing to sample"):
         sb.sample_robustness(sb.uncertain_plant(model, sb.ParametricUncertainty()), K, n=16)
+
+
+def test_robstab_of_an_lft_system_with_blocks_matches_the_uncertain_plant():
+    """MATLAB-style robstab(sys, blocks) on the closed loop gives the UncertainPlant's
+    margin, and its destabilizing Delta puts a pole at the critical frequency."""
+    from smartbeam.systems.lft import lft_arrays
+
+    model = sb.assemble(sb.paper_beam()).reduced(2)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(stiffness=0.5, mass=0.2,
+                                                            damping=0.3))
+    K = 0.1 * np.eye(4)
+    m = sb.robstab(up, K, omega=[5.0, 20.0, 100.0])
+    N = lft_arrays(up, K)
+    m2 = sb.robstab((N.A, N.B, N.C, N.D), up.blocks, omega=[5.0, 20.0, 100.0])
+    assert m2.margin == m.margin
+    assert m2.verification["verified"] is True
+    assert set(m2.destabilizing) == {"block 0", "block 1", "block 2"}
+    assert "block 2 = -2" in str(m2)
+    with pytest.raises(sb.ConfigError, match="blocks"):
+        sb.robstab((N.A, N.B, N.C, N.D), [sb.RealRepeated(40)])
+
+
+def test_robstab_certify_gives_a_whole_axis_margin_no_larger_than_the_grid():
+    model = sb.assemble(sb.paper_beam()).reduced(2)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(stiffness=0.5, mass=0.2,
+                                                            damping=0.3))
+    plain = sb.robstab(up, 0.1 * np.eye(4))
+    m = sb.robstab(up, 0.1 * np.eye(4), certify=True)
+    assert not plain.guaranteed and "certify=True" in plain.guarantee
+    assert m.guaranteed, m.guarantee
+    assert m.margin[0] == pytest.approx(min(plain.margin[0], 1 / m.certified_level), rel=1e-12)
+    assert m.margin[0] <= m.margin[1] and m.margin[1] == plain.margin[1]

@@ -32,17 +32,14 @@ from .._summary_repr import Summary, SummaryRepr, array_text, notes_rows, num, p
 from .._threads import with_blas_threads
 from ..errors import ConfigError
 from ..systems.closed_loop import DESIGN_MODEL_NOTE, controller_arrays, require_stable
-from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import CHANNELS, UncertainPlant
-from ._ray import ray_search
-from .mu import solve
+from .guarantee import GRID_ONLY, grid_only, whole_axis
+from .margins_lft import POLE_TOL, lft_margin_fields, parameter_search
 from .mu_sweep import Sweep, sweep_system
 
 __all__ = ["StabilityMargin", "robstab"]
 
-#: closed-loop pole of the rebuilt model must lie within this (relative) distance of j omega_c
-POLE_TOL = 1e-5
 #: a matrix factor 1 + p delta at or below this counts as not physical
 PHYSICAL_TOL = 1e-9
 
@@ -85,6 +82,12 @@ class StabilityMargin(SummaryRepr, Frozen):
     notes : tuple of str
     elapsed : float
         Wall time in seconds.
+    guaranteed, certified_level, guarantee
+        Whole-axis guarantee (``certify=True``): mu <= ``certified_level`` on every
+        frequency, certified by interval certificates, and ``margin[0]`` is then at most
+        ``1 / certified_level`` (it may come out below the grid value). By default
+        ``guaranteed`` is False and ``guarantee`` says the margin is certified at the
+        evaluated frequencies only.
     """
 
     margin: tuple
@@ -104,6 +107,11 @@ class StabilityMargin(SummaryRepr, Frozen):
     verification: dict
     notes: tuple
     elapsed: float
+    #: True when mu <= ``certified_level`` is certified on the whole axis (``certify=True``);
+    #: ``margin[0]`` then holds on the whole axis too
+    guaranteed: bool = False
+    certified_level: float = float("nan")
+    guarantee: str = GRID_ONLY
 
     mu_upper = renamed("upper", "mu_upper")
     mu_lower = renamed("lower", "mu_lower")
@@ -119,8 +127,10 @@ class StabilityMargin(SummaryRepr, Frozen):
             text += "the loop is stable for any size of the modeled uncertainty (mu = 0)"
         else:
             text += f"the loop tolerates up to {percent(lo)} of the modeled uncertainty"
-        if self.destabilizing_percent:
-            pct = ", ".join(f"{k} {v:+.4g} %" for k, v in self.destabilizing_percent.items())
+        if self.destabilizing:
+            pct = (", ".join(f"{k} {v:+.4g} %" for k, v in self.destabilizing_percent.items())
+                   if self.destabilizing_percent else
+                   ", ".join(f"{k} = {v:.4g}" for k, v in self.destabilizing.items()))
             phys = "" if self.physical else ", not a physical beam"
             w = self.critical_frequency
             where = (f"puts a closed-loop pole at {num(w)} rad/s" if np.isfinite(w)
@@ -142,6 +152,7 @@ class StabilityMargin(SummaryRepr, Frozen):
             ok = {True: "verified", False: "NOT verified"}.get(v.get("verified"), "unknown")
             s.row("verification", f"pole at relative distance {num(v['pole_distance'], 3)} "
                                   f"of j w_c: {ok} (tol {num(v.get('tolerance'), 3)})")
+        s.row("guaranteed", f"{self.guaranteed}: {self.guarantee}")
         notes_rows(s, self.notes)
         s.row("elapsed", f"{self.elapsed:.3g} s")
         return s
@@ -191,35 +202,25 @@ def _unresolved_poles(A: np.ndarray, omega) -> list[float]:
     return out
 
 
-def _parameter_search(Md, up: UncertainPlant, rtol: float, max_time: float):
-    """(omega_c, MuBounds) from :func:`ray_search`, or None if it finds nothing."""
-    from dataclasses import replace
-
-    rr = ray_search(Md, [b.n for b in up.blocks], max_time=max_time)
-    if rr is None:
-        return None
-    G = (np.asarray(Md[3], dtype=complex) if not np.isfinite(rr.omega)
-         else freqresp(Md, [rr.omega])[..., 0])
-    b = solve(G, up.blocks, lower=False, rtol=rtol, target=1.0 / rr.t)
-    delta = rr.perturbation.copy()
-    lo = 1.0 / rr.t
-    return rr.omega, replace(b, upper=max(b.upper, lo), lower=lo, perturbation=delta,
-                             method=b.method + "; lower bound: parameter-space search",
-                             _state=(b._state[0], delta * b.sigma_max))
-
-
 @with_blas_threads
 def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: float = 1e-3,
             max_time: float = 600.0, refine: bool = True, full_curves: bool = False,
-            verify: bool = True) -> StabilityMargin:
+            verify: bool = True, certify: bool = False) -> StabilityMargin:
     r"""Robust stability margin of a controller for a beam with uncertain M, Lambda, K.
 
     Parameters
     ----------
-    uncertain_plant : UncertainPlant
-        From :func:`~smartbeam.uncertain_plant` (the design model).
-    controller : control.StateSpace, (A, B, C, D) or matrix
-        Positive feedback ``u = K y`` (``nu x ny``); must stabilize the nominal plant.
+    uncertain_plant : UncertainPlant, or any closed-loop LFT system
+        From :func:`~smartbeam.uncertain_plant` (the design model). Or, MATLAB-style
+        ``robstab(sys, blocks)``: a stable system (``control.StateSpace`` or (A, B, C, D))
+        whose first inputs and outputs are the Delta channels of ``blocks`` (the
+        controller already closed); its other channels are ignored.
+    controller : control.StateSpace, (A, B, C, D) or matrix; or a block structure
+        Positive feedback ``u = K y`` (``nu x ny``); must stabilize the nominal plant. With
+        a system as first argument: the block structure (any form
+        :func:`~smartbeam.mussv` takes); ``destabilizing`` then gives each block's value
+        (``"block i"``: the real or complex scalar, or sigma_max of a full block) and the
+        verification closes ``u = Delta y`` around the system.
     omega : array_like, optional
         Frequencies (rad/s). Default: the pole-aware grid of :func:`~smartbeam.mu_response`
         with peak refinement. 0 and infinity are always added. A given grid is used as is:
@@ -239,6 +240,11 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
         ``omega``) and of the lower-bound peak (the destabilizing perturbation).
     verify : bool
         Rebuild the model at the destabilizing values and check the closed-loop pole.
+    certify : bool
+        Follow the sweep by a whole-axis cover with interval certificates
+        (:func:`~smartbeam.robust.guarantee.whole_axis`, about 0.1 s per interval):
+        ``guaranteed`` then says whether mu is bounded by ``certified_level`` on every
+        frequency, and ``margin[0]`` becomes ``min(grid margin, 1 / certified_level)``.
 
     Returns
     -------
@@ -272,8 +278,13 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
     t0 = time.monotonic()
     up = uncertain_plant
     if not isinstance(up, UncertainPlant):
+        if _is_system(up) and controller is not None:
+            return StabilityMargin(**lft_margin_fields(
+                up, controller, omega, rtol=rtol, max_time=max_time, refine=refine,
+                full_curves=full_curves, verify=verify, certify=certify, t0=t0))
         raise ConfigError("uncertain_plant", type(up).__name__,
-                          "must be an UncertainPlant (sb.uncertain_plant)")
+                          "must be an UncertainPlant (sb.uncertain_plant), or a closed-loop "
+                          "system with a block structure: robstab(sys, blocks)")
     k = controller_arrays(controller, up.ny, up.nu)
     K = (k.A, k.B, k.C, k.D)
     N = lft_arrays(up, K)
@@ -293,7 +304,7 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
                      f"poles at {', '.join(f'{x:.4g}' for x in missed)} rad/s; mu may peak "
                      "between grid points and margin[0] is then not certified (use the "
                      "default grid)")
-    critical = _parameter_search(Md, up, rtol, 0.25 * max_time)
+    critical = parameter_search(Md, up.blocks, rtol, 0.25 * max_time)
     if critical is not None:
         notes.append("destabilizing parameters found by a search of the parameter box's "
                      "directions (closed-loop eigenvalues), verified as a mu lower bound at "
@@ -321,6 +332,9 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
                          "margin's upper bound found in the sweep")
     else:
         notes.append("no destabilizing perturbation was found (mu lower bound 0)")
+    g = whole_axis(Md, up.blocks, sw.peak_upper, rtol=rtol) if certify else grid_only()
+    if g.guaranteed:
+        lo_margin = min(lo_margin, 1.0 / g.level)
     robust = True if lo_margin > 1 else (False if up_margin <= 1 else None)
     return StabilityMargin(
         margin=(float(lo_margin), float(up_margin)), critical_frequency=sw.critical_frequency,
@@ -328,4 +342,10 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
         omega=sw.omega, upper=sw.upper, lower=sw.lower, sigma_max=sw.sigma,
         peak_upper=sw.peak_upper, peak_lower=sw.peak_lower, peak_frequency=sw.peak_frequency,
         sigma_peak=sw.sigma_peak, verification=ver, notes=tuple(notes),
-        elapsed=time.monotonic() - t0)
+        elapsed=time.monotonic() - t0, guaranteed=g.guaranteed, certified_level=g.level,
+        guarantee=g.text)
+
+
+def _is_system(x) -> bool:
+    return (isinstance(x, tuple) and len(x) == 4) or all(hasattr(x, k) for k in "ABCD")
+
