@@ -68,7 +68,8 @@ class StudyFile(BeamFile):
                      t_end=float | None, dt=float | None, voltage_limit=float | None,
                      n_frequencies=int | None, samples=int | None, seed=int | None,
                      mu_time_limit=float | None,
-                     convergence_elements=list[int] | None) = None
+                     convergence_elements=list[int] | None,
+                     certify_axis=bool | None) = None
     loads: dict[str, dict] | None = None
 
 
@@ -173,6 +174,8 @@ _STUDY_COMMENTS = {
     "analysis.n_frequencies": "frequency points of the curves",
     "analysis.samples": "Monte Carlo samples of the uncertainty box",
     "analysis.mu_time_limit": "s, wall-time bound of each mu analysis",
+    "analysis.certify_axis": "certify mu on the whole frequency axis (interval certificates; "
+                             "slower)",
 }
 
 

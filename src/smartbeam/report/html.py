@@ -233,10 +233,27 @@ def _robust_body(s, result, figs) -> str:
             "\u03b4\u2098, \u03b4\u039b, \u03b4\u2096, Eq. 3.16). Margin = 1/peak \u03bc: a "
             "margin above 1 means stable for the whole box; the upper end is attained by the "
             "destabilizing change shown (as percent of each matrix). \u03bc-analysis runs on "
-            "the design model, as in the paper.</p>")
+            "the design model, as in the paper. " + _axis_text(s) + "</p>")
     return text + _table(["controller", "margin [lower, upper]", "critical \u03c9 (rad/s)",
                           "destabilizing mass, damping, stiffness (%)", "physical"], rows,
                          numeric=(1, 2, 3)) + figs("robustness")
+
+
+def _axis_text(s) -> str:
+    """Whether the margins are certified on the whole frequency axis or on the grid."""
+    per = get(s, "robust_stability.per_controller") or {}
+    done = {k: v for k, v in per.items() if "error" not in v}
+    if done and all(v.get("guaranteed") for v in done.values()):
+        return ("The margins' lower ends are certified on the whole frequency axis (interval "
+                "certificates, <code>analysis.certify_axis = true</code>).")
+    if any(v.get("guaranteed") for v in done.values()):
+        ok = ", ".join(k for k, v in done.items() if v.get("guaranteed"))
+        return (f"Certified on the whole frequency axis for {_e(ok)}; the others at the "
+                "evaluated frequencies only.")
+    return ("The lower ends are certified at the evaluated frequencies (the pole-aware grid, "
+            "its refinements, 0 and \u221e), as MATLAB's robstab on a grid; a purely real "
+            "\u03bc can peak between grid points (set <code>analysis.certify_axis = "
+            "true</code> for a whole-axis certificate).")
 
 
 def _time_body(s, result, figs) -> str:

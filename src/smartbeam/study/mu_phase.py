@@ -51,7 +51,8 @@ def _robust_stability(up, K, analysis):
     """(margin or Failure, samples or Failure, Failure or None)."""
     err = None
     try:
-        m = margins.robstab(up, K, max_time=analysis.mu_time_limit)
+        m = margins.robstab(up, K, max_time=analysis.mu_time_limit,
+                            certify=analysis.certify_axis)
     except SmartBeamError as e:
         m = err = Failure.from_exception(e)
     try:
@@ -68,7 +69,8 @@ def _robust_performance(up, K, weight, analysis):
     try:
         return performance.robust_performance(up, K, weight,
                                               band_rad_s=tuple(analysis.band_rad_s),
-                                              max_time=analysis.mu_time_limit), None
+                                              max_time=analysis.mu_time_limit,
+                                              certify=analysis.certify_axis), None
     except SmartBeamError as e:
         failure = Failure.from_exception(e)
         return failure, failure

@@ -195,6 +195,9 @@ class Analysis:
     ``band_rad_s``: the band on which performance peaks are also reported ([0.01, 10] rad/s,
     the range the paper's 0.13 implies). ``truth_elements``: mesh of the truth model for the
     spillover check. ``t_end``/``dt``: simulation length and step (None: automatic).
+    ``certify_axis``: follow each mu sweep by a whole-axis cover with interval certificates
+    (``robstab(certify=True)``, ``robust_performance(certify=True)``); off by default, it
+    costs seconds per analysis (about 0.1 s per interval).
     """
 
     band_rad_s: tuple[float, float] = (0.01, 10.0)
@@ -207,6 +210,7 @@ class Analysis:
     seed: int = 1
     mu_time_limit: float = 120.0
     convergence_elements: tuple[int, ...] = (4, 8, 16, 32, 64)
+    certify_axis: bool = False
 
     def __post_init__(self):
         lo, hi = (check_number(f"analysis.band_rad_s[{i}]", v)

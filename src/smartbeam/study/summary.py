@@ -25,7 +25,9 @@ def _margin(m):
             "destabilizing": {k: pct.get(k, np.nan) for k in ("mass", "damping", "stiffness")},
             "destabilizing_delta": {k: d.get(k, np.nan) for k in ("mass", "damping",
                                                                   "stiffness")},
-            "physical": getattr(m, "physical", None)}
+            "physical": getattr(m, "physical", None),
+            "guaranteed": bool(getattr(m, "guaranteed", False)),
+            "certified_level": getattr(m, "certified_level", np.nan)}
 
 
 def _performance(p, key):
@@ -40,7 +42,9 @@ def _performance(p, key):
     return {"peak": [p.peak_lower, p.peak_upper], "peak_frequency_rad_s": p.peak_frequency,
             "peak_band": [band.get("mu_lower", np.nan), band.get("mu_upper", np.nan)],
             "unstructured_peak": p.sigma_peak, "band_rad_s": p.band,
-            "holds": p.robust_performance}
+            "holds": p.robust_performance,
+            "guaranteed": bool(getattr(p, "guaranteed", False)),
+            "certified_level": getattr(p, "certified_level", np.nan)}
 
 
 def _best_possible(result) -> dict:
