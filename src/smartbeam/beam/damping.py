@@ -13,7 +13,7 @@ from ..errors import ConfigError
 from .eigen import generalized_eigh
 from .spec import ModalDamping, RayleighDamping
 
-__all__ = ["damping_matrix", "rayleigh_coefficients"]
+__all__ = ["damping_matrix", "rayleigh_coefficients", "rayleigh_fit"]
 
 
 def rayleigh_coefficients(zeta1: float, zeta2: float, omega1: float, omega2: float):
@@ -31,18 +31,33 @@ def rayleigh_coefficients(zeta1: float, zeta2: float, omega1: float, omega2: flo
     return float(alpha), float(beta)
 
 
+def rayleigh_fit(damping: RayleighDamping, M, K) -> tuple[float, float]:
+    """(alpha, beta) of ``damping`` for the model (M, K): given directly or fitted.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> a, b = rayleigh_fit(RayleighDamping(alpha=0.5, beta=1e-5), np.eye(2), np.eye(2))
+    >>> a, b
+    (0.5, 1e-05)
+    """
+    if damping.direct:
+        return float(damping.alpha), float(damping.beta)
+    n = M.shape[0]
+    top = max(damping.modes)
+    if top > n:
+        raise ConfigError("damping.modes", damping.modes, f"the model has only {n} modes")
+    lam, _ = generalized_eigh(K, M, top, vectors=False)
+    w = np.sqrt(lam)
+    i, j = (m - 1 for m in damping.modes)
+    return rayleigh_coefficients(*damping.ratios, w[i], w[j])
+
+
 def damping_matrix(damping, M, K):
     """Damping matrix of the same kind (dense or sparse) as ``M`` and ``K``."""
     n = M.shape[0]
     if isinstance(damping, RayleighDamping):
-        top = max(damping.modes)
-        if top > n:
-            raise ConfigError("damping.modes", damping.modes,
-                              f"the model has only {n} modes")
-        lam, _ = generalized_eigh(K, M, top, vectors=False)
-        w = np.sqrt(lam)
-        i, j = (m - 1 for m in damping.modes)
-        alpha, beta = rayleigh_coefficients(*damping.ratios, w[i], w[j])
+        alpha, beta = rayleigh_fit(damping, M, K)
         return alpha * M + beta * K
     if isinstance(damping, ModalDamping):
         if sps.issparse(M) and n > 5000:

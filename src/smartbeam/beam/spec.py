@@ -180,13 +180,36 @@ class RayleighDamping:
     """Rayleigh damping D = alpha M + beta K fitted to two modal damping ratios.
 
     The paper gives no damping; the default (1 % on modes 1 and 2) is a documented assumption
-    typical of a bare aluminium cantilever.
+    typical of a bare aluminium cantilever. ``alpha`` (1/s) and ``beta`` (s) give the
+    coefficients directly instead (both or neither; ``ratios`` and ``modes`` are then not
+    used): a model re-assembled with other masses or stiffnesses keeps the same coefficients
+    (the damping rule of :class:`~smartbeam.PhysicalUncertainty`).
+
+    Examples
+    --------
+    >>> RayleighDamping(alpha=0.5, beta=1e-5).direct
+    True
     """
 
     ratios: tuple[float, float] = (0.01, 0.01)
     modes: tuple[int, int] = (1, 2)
+    alpha: float | None = None
+    beta: float | None = None
+
+    @property
+    def direct(self) -> bool:
+        """Whether the coefficients are given directly (``alpha`` and ``beta``)."""
+        return self.alpha is not None
 
     def __post_init__(self):
+        if (self.alpha is None) != (self.beta is None):
+            raise ConfigError("damping.alpha" if self.alpha is None else "damping.beta", None,
+                              "give both damping.alpha and damping.beta, or neither")
+        if self.alpha is not None:
+            object.__setattr__(self, "alpha", check_number("damping.alpha", self.alpha,
+                                                           allow_zero=True, unit="1/s"))
+            object.__setattr__(self, "beta", check_number("damping.beta", self.beta,
+                                                          allow_zero=True, unit="s"))
         if len(self.ratios) != 2 or len(self.modes) != 2:
             raise ConfigError("damping", (self.ratios, self.modes),
                               "Rayleigh damping needs two ratios and two mode numbers")

@@ -87,6 +87,8 @@ class DampingTable(BaseModel):
     kind: Literal["rayleigh", "modal"] = "rayleigh"
     ratios: list[float] | None = None
     modes: list[int] | None = None
+    alpha: float | None = None
+    beta: float | None = None
 
 
 class BeamFile(BaseModel):
@@ -183,7 +185,11 @@ def _damping(t: DampingTable):
             kw["ratios"] = tuple(t.ratios)
         if t.modes is not None:
             kw["modes"] = tuple(t.modes)
+        if t.alpha is not None or t.beta is not None:
+            kw.update(alpha=t.alpha, beta=t.beta)
         return RayleighDamping(**kw)
+    if t.alpha is not None or t.beta is not None:
+        raise ConfigError("damping.alpha", t.alpha, 'is only used with kind = "rayleigh"')
     if t.modes is not None:
         raise ConfigError("damping.modes", t.modes, 'is only used with kind = "rayleigh"')
     return ModalDamping(**({"ratios": tuple(t.ratios)} if t.ratios is not None else {}))
@@ -203,6 +209,8 @@ def beam_to_dict(spec: SmartBeam) -> dict:
     damping = ({"kind": "rayleigh", "ratios": list(d.ratios), "modes": list(d.modes)}
                if isinstance(d, RayleighDamping) else {"kind": "modal",
                                                        "ratios": list(d.ratios)})
+    if isinstance(d, RayleighDamping) and d.direct:
+        damping = {"kind": "rayleigh", "alpha": d.alpha, "beta": d.beta}
     out = {"beam": beam, "material": dataclasses.asdict(spec.material)}
     if spec.piezo is not None:
         out["piezo"] = dataclasses.asdict(spec.piezo)

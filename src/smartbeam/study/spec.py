@@ -297,6 +297,9 @@ def _damping_text(d) -> str:
         each = ", ".join(f"{_pct(z)} on mode {i + 1}" for i, z in enumerate(r))
         return (f"Damping: modal, {each} and {_pct(r[-1])} on the higher modes (the paper "
                 "gives no damping).")
+    if d.direct:
+        return (f"Damping: Rayleigh, alpha = {d.alpha:.4g} 1/s, beta = {d.beta:.4g} s (the "
+                "paper gives no damping).")
     (z1, z2), (m1, m2) = d.ratios, d.modes
     on = (f"{_pct(z1)} on modes {m1} and {m2}" if z1 == z2 else
           f"{_pct(z1)} on mode {m1} and {_pct(z2)} on mode {m2}")

@@ -27,10 +27,10 @@ import hashlib
 import itertools
 import json
 import math
-import re
 from dataclasses import dataclass
 from functools import cached_property
 
+from ..beam.paths import split_path as _split
 from ..errors import ConfigError
 from ..io.config import read_toml
 from ..io.study_config import LOAD_FIELDS, StudyFile, study_from_dict, study_to_dict
@@ -40,18 +40,7 @@ __all__ = ["Placement", "SweepSpec", "sweep_from_dict", "load_sweep", "MAX_POINT
 
 MAX_POINTS = 1_000_000
 
-_SEGMENT = re.compile(r"^([A-Za-z0-9_-]+)(?:\[(\d+)\])?$")
 _SWEEP_KEYS = ("axes", "mode", "placement", "points")
-
-
-def _split(path: str):
-    parts = []
-    for seg in path.split("."):
-        m = _SEGMENT.match(seg)
-        if m is None:
-            return None
-        parts.append((m.group(1), None if m.group(2) is None else int(m.group(2))))
-    return parts
 
 
 def _tables() -> dict[str, set[str]]:
@@ -69,7 +58,7 @@ def _tables() -> dict[str, set[str]]:
 def _known_paths(full: dict) -> list[str]:
     paths = [f"{t}.{k}" for t, keys in _tables().items() if t != "patches" for k in keys]
     paths += ["patches"] + [f"patches[{i}]{s}" for i in range(len(full["patches"]))
-                            for s in ("", ".start", ".end", ".width", ".thickness")]
+                            for s in ("", ".start", ".end", ".width", ".thickness", ".d31")]
     paths += [f"loads.{n}.{k}" for n, t in full["loads"].items() for k in LOAD_FIELDS[t["kind"]]]
     return sorted(paths)
 

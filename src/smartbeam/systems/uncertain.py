@@ -154,6 +154,36 @@ class UncertainPlant(Frozen):
     def ny(self) -> int:
         return self.nominal.ny
 
+    # -- generic protocol of the analyses (robstab, sample_robustness) ------------------
+    @property
+    def parameter_names(self) -> tuple:
+        """Names of every parameter reported by the analyses (all three channels)."""
+        return CHANNELS
+
+    def rebuild(self, deltas) -> GeneralizedPlant:
+        """:meth:`at` from ``{channel: delta}``."""
+        return self.at(*(float(deltas.get(c, 0.0)) for c in CHANNELS))
+
+    def delta_units(self, deltas) -> dict:
+        """The perturbation in the parameters' own units (box units for these channels)."""
+        return {c: float(deltas.get(c, 0.0)) for c in CHANNELS}
+
+    def delta_percent(self, deltas) -> dict:
+        """Percent change of each matrix, 100 p delta."""
+        p = dict(zip(CHANNELS, self.uncertainty.as_tuple(), strict=True))
+        return {c: 100.0 * p[c] * float(deltas.get(c, 0.0)) for c in CHANNELS}
+
+    def delta_physical(self, deltas, tol: float = 1e-9) -> bool:
+        """Whether every factor 1 + p delta stays above ``tol``."""
+        p = dict(zip(CHANNELS, self.uncertainty.as_tuple(), strict=True))
+        return all(1 + p[c] * float(deltas.get(c, 0.0)) > tol for c in CHANNELS)
+
+    def critical_at_infinity(self, deltas) -> dict:
+        """Check of a perturbation critical at infinite frequency (mass factor 0)."""
+        f = 1 + self.uncertainty.mass * float(deltas.get("mass", 0.0))
+        return {"pole_distance": np.nan, "max_real_part": np.nan, "verified": bool(
+            abs(f) < 1e-6), "detail": f"critical at infinity: mass factor 1 + p_M d_M = {f:.3g}"}
+
     def _deltas(self, delta_mass, delta_damping, delta_stiffness) -> dict[str, float]:
         out = {}
         for name, d in zip(CHANNELS, (delta_mass, delta_damping, delta_stiffness),
@@ -249,17 +279,43 @@ def _channel_rows(name, L, Tq, Tv, A, Tf):
     return L.T @ Tq, None
 
 
+def _dispatch(model, uncertainty, combine, plant_kwargs):
+    """The physical (or combined) plant, or None for a ParametricUncertainty alone."""
+    from .physical import PhysicalUncertainty
+    from .physical_plant import physical_uncertain_plant
+
+    if isinstance(uncertainty, PhysicalUncertainty):
+        return physical_uncertain_plant(model, uncertainty, None, **plant_kwargs)
+    if isinstance(uncertainty, tuple | list):
+        kinds = {type(u).__name__: u for u in uncertainty}
+        phys, par = kinds.get("PhysicalUncertainty"), kinds.get("ParametricUncertainty")
+        if len(uncertainty) != 2 or phys is None or par is None:
+            raise ConfigError("uncertainty", tuple(kinds), "must be a ParametricUncertainty, "
+                              "a PhysicalUncertainty, or one of each (with combine=True)")
+        if not combine:
+            raise ConfigError("uncertainty", "both kinds", "the paper's mass/damping/stiffness "
+                              "and physical parameters overlap (the moduli and stiffness "
+                              "perturb the same matrix): use one kind, or pass combine=True "
+                              "to take both at once")
+        return physical_uncertain_plant(model, phys, par, **plant_kwargs)
+    return None
+
+
 @with_blas_threads
 def uncertain_plant(model: StructuralModel, uncertainty: ParametricUncertainty,
-                    **plant_kwargs) -> UncertainPlant:
+                    *, combine: bool = False, **plant_kwargs) -> UncertainPlant:
     r"""The smart beam's plant with mass, damping and stiffness uncertainty pulled out.
 
     Parameters
     ----------
     model : StructuralModel
         The design model (small: the factorization uses all of its modes).
-    uncertainty : ParametricUncertainty
-        Fractions :math:`p_M, p_\Lambda, p_K`; channels with 0 are omitted.
+    uncertainty : ParametricUncertainty, PhysicalUncertainty or a pair of both
+        Fractions :math:`p_M, p_\Lambda, p_K` (channels with 0 are omitted), or physical
+        parameters (a :class:`~smartbeam.systems.physical_plant.PhysicalUncertainPlant` is
+        returned; see :mod:`smartbeam.systems.physical_plant`).
+    combine : bool
+        Required to take both kinds at once (they overlap); else a ConfigError.
     **plant_kwargs
         Passed to :func:`~smartbeam.plant` (disturbance_nodes, measurement, ...).
 
@@ -285,9 +341,12 @@ def uncertain_plant(model: StructuralModel, uncertainty: ParametricUncertainty,
     ----------
     Stavroulakis et al., ECCOMAS 2004, Eqs. 3.10-3.17; Zhou, Doyle & Glover (1996), 10.2.
     """
+    other = _dispatch(model, uncertainty, combine, plant_kwargs)
+    if other is not None:
+        return other
     if not isinstance(uncertainty, ParametricUncertainty):
         raise ConfigError("uncertainty", type(uncertainty).__name__,
-                          "must be a ParametricUncertainty")
+                          "must be a ParametricUncertainty or a PhysicalUncertainty")
     P = plant(model, **plant_kwargs)
     A, Tq, Tv, Tf = second_order_realization(model, P.coordinates)
     s = held_system(P, "sys")
