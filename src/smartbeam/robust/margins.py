@@ -34,7 +34,7 @@ from ..errors import ConfigError
 from ..systems.closed_loop import DESIGN_MODEL_NOTE, controller_arrays, require_stable
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
-from ..systems.uncertain import CHANNELS, UncertainPlant
+from ..systems.uncertain import UncertainPlant
 from ._ray import ray_search
 from .mu import solve
 from .mu_sweep import Sweep, sweep_system
@@ -62,12 +62,20 @@ class StabilityMargin(SummaryRepr, Frozen):
         factor reaches zero, poles escape to infinity).
     destabilizing : dict or None
         ``{"mass": d_M, "damping": d_L, "stiffness": d_K}`` in box units (0 for a certain
-        parameter), None when no destabilizing perturbation was found.
+        parameter), None when no destabilizing perturbation was found. For physical
+        uncertainty (:class:`~smartbeam.PhysicalUncertainty`): ``{path: value}`` in the
+        parameter's SI unit (``units``).
     destabilizing_percent : dict or None
-        The same as percent changes of each matrix, :math:`100\\,p\\,\\delta`.
+        The same as percent changes of each matrix, :math:`100\\,p\\,\\delta` (physical:
+        of each parameter's nominal value; nan for a nominal of 0).
+    destabilizing_delta : dict or None
+        The same in box units, :math:`\\delta` per parameter.
+    units : dict or None
+        ``{path: unit}`` for physical uncertainty, else None.
     physical : bool or None
         Whether :math:`1 + p\\delta > 10^{-9}` for all three (else the destabilizing set is not a
-        physical beam, e.g. negative stiffness).
+        physical beam, e.g. negative stiffness); for physical uncertainty, whether every
+        parameter stays physical (moduli, densities, gain > 0, d31 keeps its sign, mass >= 0).
     robustly_stable : bool or None
         True if margin lower > 1 (stable on the whole box), False if margin upper <= 1 (a
         destabilizing set lies in the box), None if the bounds straddle 1.
@@ -104,6 +112,8 @@ class StabilityMargin(SummaryRepr, Frozen):
     verification: dict
     notes: tuple
     elapsed: float
+    destabilizing_delta: dict | None = None
+    units: dict | None = None
 
     mu_upper = renamed("upper", "mu_upper")
     mu_lower = renamed("lower", "mu_lower")
@@ -119,7 +129,11 @@ class StabilityMargin(SummaryRepr, Frozen):
             text += "the loop is stable for any size of the modeled uncertainty (mu = 0)"
         else:
             text += f"the loop tolerates up to {percent(lo)} of the modeled uncertainty"
-        if self.destabilizing_percent:
+        if self.destabilizing_percent and self.units:
+            pct = ", ".join(f"{k} = {self.destabilizing[k]:.4g} {self.units[k]}"
+                            + ("" if not np.isfinite(v) else f" ({v:+.4g} %)")
+                            for k, v in self.destabilizing_percent.items())
+        elif self.destabilizing_percent:
             pct = ", ".join(f"{k} {v:+.4g} %" for k, v in self.destabilizing_percent.items())
             phys = "" if self.physical else ", not a physical beam"
             w = self.critical_frequency
@@ -148,8 +162,8 @@ class StabilityMargin(SummaryRepr, Frozen):
 
 
 def _block_values(up: UncertainPlant, delta: np.ndarray) -> dict[str, float]:
-    """delta_X of each channel from the block-diagonal perturbation (0 for certain ones)."""
-    out = dict.fromkeys(CHANNELS, 0.0)
+    """delta of each parameter from the block-diagonal perturbation (0 for certain ones)."""
+    out = dict.fromkeys(up.parameter_names, 0.0)
     start = 0
     for name, b in zip(up.channels, up.blocks, strict=True):
         v = delta[start, start]
@@ -163,11 +177,13 @@ def _block_values(up: UncertainPlant, delta: np.ndarray) -> dict[str, float]:
 def _verify(up: UncertainPlant, K, d: dict, w_c: float) -> dict:
     """Rebuild the physical model at d and locate its closed-loop poles near +-j w_c."""
     if not np.isfinite(w_c):
-        f = 1 + up.uncertainty.mass * d["mass"]
+        return {**up.critical_at_infinity(d), "tolerance": POLE_TOL}
+    try:
+        rebuilt = up.rebuild(d)
+    except ConfigError as e:     # a physical parameter outside what a beam can have
         return {"pole_distance": np.nan, "max_real_part": np.nan, "tolerance": POLE_TOL,
-                "verified": bool(abs(f) < 1e-6),
-                "detail": f"critical at infinity: mass factor 1 + p_M d_M = {f:.3g}"}
-    T = lft_arrays(up.at(d["mass"], d["damping"], d["stiffness"]), K)
+                "verified": None, "detail": f"not re-assembled: {e}"}
+    T = lft_arrays(rebuilt, K)
     poles = np.linalg.eigvals(T.A)
     dist = np.abs(poles - 1j * w_c) / max(1.0, w_c)
     k = int(np.argmin(dist))
@@ -300,17 +316,23 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
                      f"{critical[0]:.6g} rad/s")
     sw: Sweep = sweep_system(Md, up.blocks, omega, rtol=rtol, max_time=max_time,
                              refine=refine, full_curves=full_curves, critical=critical)
+    if sw.real_jump:
+        notes.append("purely real mu: no upper bound on the frequency grid reaches the "
+                     "destabilizing set found in parameter space (real mu is non-zero at "
+                     "isolated frequencies only), so margin[0] is set to margin[1]; exact for "
+                     "one parameter (its two directions are searched), not certified for "
+                     "several")
     lo_margin = 1.0 / sw.peak_upper if sw.peak_upper > 0 else np.inf
     up_margin = 1.0 / sw.peak_lower if sw.peak_lower > 0 else np.inf
-    dest = pct = phys = None
+    dest = pct = phys = dest_delta = None
     ver = {"verified": None}
     if sw.critical is not None:
-        dest = _block_values(up, np.asarray(sw.critical.perturbation))
-        p = dict(zip(CHANNELS, up.uncertainty.as_tuple(), strict=True))
-        pct = {c: 100.0 * p[c] * dest[c] for c in CHANNELS}
-        phys = all(1 + p[c] * dest[c] > PHYSICAL_TOL for c in CHANNELS)
+        dest_delta = _block_values(up, np.asarray(sw.critical.perturbation))
+        dest = up.delta_units(dest_delta)
+        pct = up.delta_percent(dest_delta)
+        phys = bool(up.delta_physical(dest_delta))
         if verify:
-            ver = _verify(up, K, dest, sw.critical_frequency)
+            ver = _verify(up, K, dest_delta, sw.critical_frequency)
             if not ver["verified"]:
                 notes.append("WARNING: the rebuilt model at the destabilizing values has no "
                              "closed-loop pole within the tolerance of the critical frequency "
@@ -328,4 +350,5 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
         omega=sw.omega, upper=sw.upper, lower=sw.lower, sigma_max=sw.sigma,
         peak_upper=sw.peak_upper, peak_lower=sw.peak_lower, peak_frequency=sw.peak_frequency,
         sigma_peak=sw.sigma_peak, verification=ver, notes=tuple(notes),
-        elapsed=time.monotonic() - t0)
+        elapsed=time.monotonic() - t0, destabilizing_delta=dest_delta,
+        units=dict(getattr(up, "units", None) or {}) or None)

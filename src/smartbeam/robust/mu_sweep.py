@@ -37,6 +37,7 @@ class Sweep(Frozen):
     critical: MuBounds | None  # bounds (with perturbation) at critical_frequency
     sigma_peak: float
     elapsed: float
+    real_jump: bool = False    # upper peak raised to a verified lower bound (see result)
 
 
 
@@ -193,6 +194,7 @@ class _Sweeper:
                                                                         strict=True)}
         self.pts[0.0] = (b0.upper, b0.lower)
         self.candidates = [_Candidate(b0.lower, 0.0, b0), _Candidate(binf.lower, np.inf, binf)]
+        self.critical_omega = None if critical is None else float(critical[0])
         if critical is not None:
             self.candidates.append(_Candidate(self.floor, float(critical[0]), critical[1]))
             if np.isfinite(critical[0]):
@@ -293,14 +295,21 @@ class _Sweeper:
             peak_u, f_u = max(self.refined_u, (b0.upper, 0.0), (binf.upper, np.inf))
         lo_peak, f_l, bnd = self.best
         peak_lower = max(lo_peak, float(lo.max()))
-        if peak_u < peak_lower * (1 - 1e-6):   # pragma: no cover - each lower point has its
-            raise AssertionError(                # upper evaluated at the same frequency
-                f"internal: mu upper peak {peak_u} < lower peak {peak_lower}")
+        jump = False
+        if peak_u < peak_lower * (1 - 1e-6):
+            # purely real mu (e.g. one real repeated block: mu(M(jw)) = 0 unless M(jw) has a
+            # real eigenvalue) is non-zero at isolated frequencies only; the parameter-space
+            # search's destabilizing set (a closed-loop eigenvalue on the axis) is then above
+            # every upper bound of the floating-point M(jw) and sets the peak
+            if not (self.critical_omega is not None and f_l == self.critical_omega):
+                raise AssertionError(    # pragma: no cover - each lower point has its upper
+                    f"internal: mu upper peak {peak_u} < lower peak {peak_lower}")
+            peak_u, f_u, jump = peak_lower, f_l, True
         peak_u = max(peak_u, peak_lower)       # round-off of the certificate's tolerance
         sig_inf = float(np.linalg.norm(self.ends[..., 1], 2))
         return Sweep(ws, up, lo, sig, float(peak_u), float(f_u), float(peak_lower),
                      float(f_l), bnd if bnd.perturbation is not None else None,
-                     float(max(sig.max(), sig_inf)), time.monotonic() - t0)
+                     float(max(sig.max(), sig_inf)), time.monotonic() - t0, jump)
 
 
 def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float = 600.0,

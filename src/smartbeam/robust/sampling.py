@@ -28,7 +28,7 @@ from ..systems._ss import partition
 from ..systems.closed_loop import controller_arrays, stability_tol
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
-from ..systems.uncertain import CHANNELS, UncertainPlant
+from ..systems.uncertain import UncertainPlant
 from ._svd import svd
 from .performance import weight_parts
 
@@ -41,8 +41,10 @@ class SampledRobustness(SummaryRepr, Frozen):
 
     Attributes
     ----------
-    deltas : ndarray, shape (n, 3)
-        (delta_M, delta_Lambda, delta_K) of each sample, box units (0 for certain ones).
+    deltas : ndarray, shape (n, 3) or (n, k)
+        (delta_M, delta_Lambda, delta_K) of each sample, box units (0 for certain ones); for
+        physical uncertainty one column per parameter (``uncertain_plant.channels`` order),
+        each sample re-assembled from the FE model.
     max_real : ndarray
         Largest real part of the closed-loop poles (1/s).
     stable : ndarray of bool
@@ -128,11 +130,12 @@ def _margin_lower(margin):
 
 
 def _samples(up: UncertainPlant, n: int, rng, box: float) -> np.ndarray:
-    idx = [CHANNELS.index(c) for c in up.channels]
+    names = tuple(up.parameter_names)
+    idx = [names.index(c) for c in up.channels]
     k = len(idx)
     if n < 2**k:
         raise ConfigError("n", n, f"must be at least {2**k} (the vertices of the box)")
-    out = np.zeros((n, 3))
+    out = np.zeros((n, len(names)))
     verts = np.array(list(itertools.product((-1.0, 1.0), repeat=k))).reshape(-1, k)
     out[:verts.shape[0], idx] = box * verts
     out[verts.shape[0]:, idx] = rng.uniform(-box, box, size=(n - verts.shape[0], k))
@@ -232,6 +235,7 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
     k = controller_arrays(controller, up.ny, up.nu)
     K = (k.A, k.B, k.C, k.D)
     deltas = _samples(up, int(n), np.random.default_rng(seed), float(box))
+    names = tuple(up.parameter_names)
     nominal, poles0 = _performance(up.nominal, K, False)
     grid = _grid(poles0) if omega is None else np.asarray(omega, float).ravel()
     wabs = _weight_response(weight)
@@ -241,7 +245,8 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
             raise ConvergenceError(f"sample_robustness: {max_time} s spent after {i} of {n} "
                                    "samples; raise max_time or lower n", iterations=i,
                                    elapsed=time.monotonic() - t0)
-        sys, poles = _performance(up.at(*d), K, weight is not None)
+        sys, poles = _performance(up.rebuild(dict(zip(names, d.tolist(), strict=True))), K,
+                                  weight is not None)
         maxre[i] = poles.real.max() if poles.size else -np.inf
         if maxre[i] >= -stability_tol(sys[0]):
             perf[i] = np.inf
@@ -255,11 +260,11 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
     stable = np.isfinite(perf)
     size = np.abs(deltas).max(axis=1)
     iw = int(np.argmax(maxre))
-    worst_s = {"deltas": dict(zip(CHANNELS, deltas[iw].tolist(), strict=True)),
+    worst_s = {"deltas": dict(zip(names, deltas[iw].tolist(), strict=True)),
                "max_real": float(maxre[iw])}
     if stable.any():
         ip = int(np.flatnonzero(stable)[np.argmax(perf[stable])])
-        worst_p = {"deltas": dict(zip(CHANNELS, deltas[ip].tolist(), strict=True)),
+        worst_p = {"deltas": dict(zip(names, deltas[ip].tolist(), strict=True)),
                    "performance": float(perf[ip])}
     else:
         worst_p = {"deltas": None, "performance": np.inf}

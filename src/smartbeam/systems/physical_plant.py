@@ -86,6 +86,12 @@ class PhysicalUncertainPlant(UncertainPlant):
     def parameter_names(self) -> tuple:
         return self.channels
 
+    @property
+    def units(self) -> dict:
+        """``{name: unit}`` (paper channels: box units)."""
+        return {c: (self._parameter(c).unit if self._parameter(c) is not None else "x box")
+                for c in self.channels}
+
     def _parameter(self, name: str) -> Parameter | None:
         return next((p for p in self.parameters if p.path == name), None)
 
