@@ -69,6 +69,8 @@ _EXPORTS: dict[str, str] = {
     "ParametricUncertainty": "smartbeam.systems.uncertain",
     "UncertainPlant": "smartbeam.systems.uncertain",
     "uncertain_plant": "smartbeam.systems.uncertain",
+    "PhysicalUncertainty": "smartbeam.systems.physical",
+    "PhysicalUncertainPlant": "smartbeam.systems.physical_plant",
     "StabilityMargin": "smartbeam.robust.margins",
     "robstab": "smartbeam.robust.margins",
     "RobustPerformance": "smartbeam.robust.performance",

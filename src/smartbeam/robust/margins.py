@@ -129,15 +129,18 @@ class StabilityMargin(SummaryRepr, Frozen):
             text += "the loop is stable for any size of the modeled uncertainty (mu = 0)"
         else:
             text += f"the loop tolerates up to {percent(lo)} of the modeled uncertainty"
-        if self.destabilizing_percent and self.units:
-            pct = ", ".join(f"{k} = {self.destabilizing[k]:.4g} {self.units[k]}"
-                            + ("" if not np.isfinite(v) else f" ({v:+.4g} %)")
-                            for k, v in self.destabilizing_percent.items())
-        elif self.destabilizing_percent:
-            pct = ", ".join(f"{k} {v:+.4g} %" for k, v in self.destabilizing_percent.items())
+        if self.destabilizing_percent:
+            if self.units:
+                pct = ", ".join(f"{k} = {self.destabilizing[k]:.4g} {self.units[k]}"
+                                + ("" if not np.isfinite(v) else f" ({v:+.4g} %)")
+                                for k, v in self.destabilizing_percent.items())
+            else:
+                pct = ", ".join(f"{k} {v:+.4g} %"
+                                for k, v in self.destabilizing_percent.items())
             phys = "" if self.physical else ", not a physical beam"
             w = self.critical_frequency
             where = (f"puts a closed-loop pole at {num(w)} rad/s" if np.isfinite(w)
+                     else "sends closed-loop poles to infinity (a mass reaches 0)" if self.units
                      else "sends closed-loop poles to infinity (the mass factor reaches 0)")
             ok = self.verification.get("verified") if self.verification else None
             check = {True: "verified", False: "NOT verified", None: "not verified"}[ok]

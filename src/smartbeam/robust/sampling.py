@@ -231,6 +231,7 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
     if not up.channels:
         raise ConfigError("uncertain_plant", "mass = damping = stiffness = 0",
                           "has no uncertain parameter: there is nothing to sample")
+    up.check_box(float(box))
     margin_lo = _margin_lower(margin)
     k = controller_arrays(controller, up.ny, up.nu)
     K = (k.A, k.B, k.C, k.D)

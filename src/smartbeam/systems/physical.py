@@ -148,10 +148,11 @@ class PhysicalUncertainty:
     ...                              "beam.tip_mass": {"nominal": 0.0, "half_width": 0.01}})
     >>> pu.paths
     ('piezo.d31', 'beam.tip_mass')
-    >>> sb.PhysicalUncertainty({"piezo.d31": 1.2}).resolve(sb.paper_beam())
-    Traceback (most recent call last):
-    ...
-    smartbeam.errors.ConfigError: piezo.d31 = 3.6e-11: the range 1.2 gives ...
+    >>> try:
+    ...     sb.PhysicalUncertainty({"piezo.d31": 1.5}).resolve(sb.paper_beam())
+    ... except sb.ConfigError as e:
+    ...     print(e.field, e.value)
+    piezo.d31 1.05e-10
     """
 
     ranges: Mapping

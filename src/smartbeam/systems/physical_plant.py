@@ -32,7 +32,10 @@ and all parameters together close to the re-assembled model. Each channel is the
 (within its block, which leaves :math:`\delta I` unchanged) so that its input column and its
 output row have equal norms. A block's size is the number of
 patches a d31 reaches on each side (input, output) -- the rank of its derivative -- plus
-:math:`\mathrm{rank}\,J` for a structural parameter.
+:math:`\mathrm{rank}\,J` for a structural parameter. (A ``reduced(n)`` model with fewer modes
+than the patches a d31 reaches has a derivative of smaller rank; the multiplier keeps one
+channel per patch and side so that the products stay exact: ``ranks`` then reports the smaller
+rank and the block is larger than it.)
 """
 
 from __future__ import annotations
@@ -72,7 +75,8 @@ class PhysicalUncertainPlant(UncertainPlant):
     parameters : tuple of Parameter
         Resolved on the model's spec (nominal, half-width, unit).
     ranks : mapping path -> int
-        Numerical rank of each parameter's derivative (= its block size).
+        Numerical rank of each parameter's derivative (its block size, except for a d31 of
+        a model reduced to fewer modes than patches: see the module notes).
     curvature : mapping path -> float
         Relative departure from affinity measured by the third point (round-off level).
     """
@@ -176,6 +180,17 @@ class PhysicalUncertainPlant(UncertainPlant):
         p = dict(zip(CHANNELS, self.uncertainty.as_tuple(), strict=True))
         return all(self._parameter(c).physical(d[c]) if self._parameter(c) is not None
                    else 1 + p[c] * d[c] > 1e-9 for c in self.channels)
+
+    def check_box(self, box: float) -> None:
+        """ConfigError when sampling +-box takes a parameter outside physical values."""
+        for c in self.channels:
+            for sign in (-1.0, 1.0):
+                if not self.delta_physical({c: sign * box}):
+                    p = self._parameter(c)
+                    v = p.value(sign * box) if p is not None else sign * box
+                    raise ConfigError("box", box, f"takes {c} to {v:.4g} "
+                                      f"{self.units[c]}, which is not physical; sample a "
+                                      "smaller box")
 
     def critical_at_infinity(self, deltas) -> dict:
         return {"pole_distance": np.nan, "max_real_part": np.nan, "verified": None,
@@ -304,9 +319,6 @@ def physical_uncertain_plant(model, uncertainty: PhysicalUncertainty,
             if sout.size:
                 group.append(("gain" if prm.path == "beam.sensor_gain" else "out", sout, c))
             segs.append((prm.path, group))
-            if sum(g[1].size for g in group) != rank:
-                raise AssumptionError(f"internal: {prm.path}: multiplier size differs from the "
-                                      "derivative rank")  # pragma: no cover
         else:
             L, R, _, _ = _factor(J, rows, cols)
             segs.append((prm.path, [("J", L, R)]))
@@ -323,6 +335,12 @@ def physical_uncertain_plant(model, uncertainty: PhysicalUncertainty,
             ranks[c] = k
     return _assemble(model, P, s, uncertainty, parametric, params, segs, ranks, curv,
                      (A, Tq, Tv, Tf), plant_kwargs)
+
+
+def _label(path: str) -> str:
+    """Signal-name form of a path (python-control allows no dots): patches[1].d31 ->
+    patches1_d31."""
+    return path.replace("[", "").replace("]", "").replace(".", "_")
 
 
 def _multiplied(signal, placed, kind):
@@ -376,8 +394,9 @@ def _assemble(model, P, s, uncertainty, parametric, params, segs, ranks, curv, r
     out = np.vstack([*ydelta, s.C[:nz] @ Ex + s.D[:nz] @ WU, y2 + s.D[nz:] @ WU])
     B, C, D = _balance(xdot[:, nx:], out[:, :nx], out[:, nx:], nd)
     names = [name for name, _ in segs]
-    ins = [f"u_{nm}[{i}]" for nm, sz in zip(names, sizes, strict=True) for i in range(sum(sz))]
-    outs = [f"y_{nm}[{i}]" for nm, sz in zip(names, sizes, strict=True)
+    tags = [_label(nm) for nm in names]
+    ins = [f"u_{nm}[{i}]" for nm, sz in zip(tags, sizes, strict=True) for i in range(sum(sz))]
+    outs = [f"y_{nm}[{i}]" for nm, sz in zip(tags, sizes, strict=True)
             for i in range(sum(sz))]
     sys = recipe(A, B, C, D,
                  inputs=ins + list(s.input_labels), outputs=outs + list(s.output_labels),

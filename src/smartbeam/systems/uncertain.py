@@ -178,6 +178,9 @@ class UncertainPlant(Frozen):
         p = dict(zip(CHANNELS, self.uncertainty.as_tuple(), strict=True))
         return all(1 + p[c] * float(deltas.get(c, 0.0)) > tol for c in CHANNELS)
 
+    def check_box(self, box: float) -> None:
+        """Sampling +-box is always possible here (:meth:`at` takes any factor but 0)."""
+
     def critical_at_infinity(self, deltas) -> dict:
         """Check of a perturbation critical at infinite frequency (mass factor 0)."""
         f = 1 + self.uncertainty.mass * float(deltas.get("mass", 0.0))
