@@ -53,7 +53,9 @@ def _table(cls, **types):
 
 class StudyFile(BeamFile):
     uncertainty: _table(Uncertainty, mass=float | None, damping=float | None,
-                        stiffness=float | None) = None
+                        stiffness=float | None,
+                        physical=dict[str, float | dict[str, float]] | None,
+                        combine=bool | None) = None
     weights: _table(Weights, performance=str | None, performance_gain=float | None,
                     performance_damping=float | None, voltage_weight=float | None,
                     sensor_noise=float | None) = None
@@ -93,6 +95,21 @@ def _load_case(name: str, table: dict) -> LoadCase:
     return case
 
 
+def _uncertainty(table) -> Uncertainty:
+    """``[uncertainty]``: with ``[uncertainty.physical]`` the paper's fractions left out are 0
+    (the two kinds overlap; ``combine = true`` keeps their defaults)."""
+    kw = _set(table)
+    if kw.get("physical"):
+        kw["physical"] = tuple(kw["physical"].items())
+        if not kw.get("combine"):
+            for k in ("mass", "damping", "stiffness"):
+                kw.setdefault(k, 0.0)
+    elif "physical" in kw:
+        raise ConfigError("uncertainty.physical", {}, "give at least one parameter or leave "
+                          "the table out")
+    return Uncertainty(**kw)
+
+
 def study_from_dict(data: dict) -> Study:
     """A validated :class:`~smartbeam.study.spec.Study` from parsed TOML tables.
 
@@ -109,7 +126,7 @@ def study_from_dict(data: dict) -> Study:
     beam_keys = {"beam", "material", "piezo", "patches", "damping"}
     beam = beam_from_dict({k: v for k, v in data.items() if k in beam_keys})
     parts = {
-        "uncertainty": Uncertainty(**_set(f.uncertainty)),
+        "uncertainty": _uncertainty(f.uncertainty),
         "weights": Weights(**_set(f.weights)),
         "h2": H2Design(**_set(f.h2)),
         "hinf": HinfDesign(**_set(f.hinf)),
@@ -136,6 +153,12 @@ def study_to_dict(study: Study) -> dict:
     patches = out.pop("patches")
     for name in ("uncertainty", "weights", "h2", "hinf", "dvf", "analysis"):
         d = dataclasses.asdict(getattr(study, name))
+        if name == "uncertainty":
+            phys = d.pop("physical")
+            if not d["combine"]:
+                d.pop("combine")
+            if phys:
+                d["physical"] = {k: dict(v) if isinstance(v, tuple) else v for k, v in phys}
         out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()
                      if v is not None}
     out["loads"] = {c.name: {"kind": c.kind, **{k: (list(v) if isinstance(v, tuple) else v)

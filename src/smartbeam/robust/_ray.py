@@ -106,9 +106,33 @@ def _bracketed(loop: _Loop, d, lo: float, hi: float, rtol: float = 1e-12) -> flo
     return t
 
 
+#: most directions scanned when there are more than three blocks (physical parameters)
+MAX_DIRECTIONS = 300
+
+
 def _directions(k: int, per_edge: int) -> list[np.ndarray]:
-    """Vertices of the k-cube first, then a ``per_edge``-point grid on each of its faces."""
+    """Vertices of the k-cube first, then a ``per_edge``-point grid on each of its faces.
+
+    With more than three blocks the face grid is coarsened (``per_edge`` down to 3) to stay
+    within :data:`MAX_DIRECTIONS`; if even that is too many, the faces get their centres and
+    seeded uniform random points instead (deterministic), up to :data:`MAX_DIRECTIONS`
+    directions after the vertices.
+    """
     out = {tuple(v): np.array(v) for v in itertools.product((1.0, -1.0), repeat=k)}
+    if k > 3:
+        while per_edge > 3 and 2 * k * per_edge ** (k - 1) > MAX_DIRECTIONS:
+            per_edge -= 1
+        if 2 * k * per_edge ** (k - 1) > MAX_DIRECTIONS:
+            rng = np.random.default_rng(0)
+            for axis, sign in itertools.product(range(k), (1.0, -1.0)):
+                d = np.zeros(k)
+                d[axis] = sign
+                out.setdefault(tuple(d), d)
+            while len(out) < 2**k + MAX_DIRECTIONS:
+                d = rng.uniform(-1.0, 1.0, k)
+                d[rng.integers(k)] = rng.choice((-1.0, 1.0))
+                out.setdefault(tuple(np.round(d, 12)), d)
+            return list(out.values())
     grid = np.linspace(-1.0, 1.0, per_edge)
     for axis, sign in itertools.product(range(k), (1.0, -1.0)):
         for rest in itertools.product(grid, repeat=k - 1):

@@ -78,7 +78,7 @@ def _task(kind, up, K, weight, analysis):
     if isinstance(up, tuple):        # in a worker process: rebuild from picklable parts
 
         model, unc, kw = up
-        up = uncertain_plant(model, unc, **kw)
+        up = uncertain_plant(model, unc, **kw)   # kw may hold combine=True
     if kind == "rs":
         return _robust_stability(up, K, analysis)
     return _robust_performance(up, K, weight, analysis)
@@ -130,7 +130,7 @@ class MuPhase:
             return
         # control.StateSpace does not pickle, and a worker must not import python-control
         # (nor matplotlib with it): ship arrays and the uncertain plant's recipe
-        parts = (up.model, up.uncertainty, dict(up.plant_kwargs))
+        parts = up.recipe_parts()
         arrays = {n: _arrays(K) for n, K in controllers.items()}
         weight = _shippable_weight(weight)
         for t in self._tasks:

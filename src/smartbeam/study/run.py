@@ -21,7 +21,7 @@ from ..simulation.simulate import simulate_many
 from ..systems._ss import held_system
 from ..systems.lft import lft_arrays
 from ..systems.plant import plant as make_plant
-from ..systems.uncertain import ParametricUncertainty, uncertain_plant
+from ..systems.uncertain import uncertain_plant
 from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
 from .mu_phase import MuPhase, default_workers
@@ -203,8 +203,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         w = study.weights
         P = make_plant(model, voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
         u = study.uncertainty
-        up = uncertain_plant(model, ParametricUncertainty(mass=u.mass, damping=u.damping,
-                                                          stiffness=u.stiffness),
+        up = uncertain_plant(model, u.for_plant(), combine=u.combine,
                              voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
         weight = performance_weight(study, model)
         clock.start("design")

@@ -36,6 +36,11 @@ class Uncertainty:
     mass: float = 0.10
     damping: float = 0.30
     stiffness: float = 0.10
+    #: physical parameters (``[uncertainty.physical]``): ``((path, range), ...)`` with a range
+    #: a fraction or ``(("half_width", h), ("nominal", v))`` (see sb.PhysicalUncertainty)
+    physical: tuple = ()
+    #: take the paper's fractions and the physical parameters together (they overlap)
+    combine: bool = False
 
     def __post_init__(self):
         for k in ("mass", "damping", "stiffness"):
@@ -43,6 +48,46 @@ class Uncertainty:
             if v >= 1.0:
                 raise ConfigError(f"uncertainty.{k}", v, "must be a fraction in [0, 1) "
                                   "(0.1 means +-10 %)")
+        if isinstance(self.physical, dict):
+            object.__setattr__(self, "physical", tuple(self.physical.items()))
+        phys = tuple((str(k), tuple(sorted(dict(v).items())) if isinstance(v, dict | tuple)
+                      else v) for k, v in self.physical)
+        object.__setattr__(self, "physical", phys)
+        if not isinstance(self.combine, bool):
+            raise ConfigError("uncertainty.combine", self.combine, "must be true or false")
+        if phys:
+            self.physical_uncertainty()          # validates paths and ranges
+            if not self.combine:
+                for k in ("mass", "damping", "stiffness"):
+                    if getattr(self, k) > 0:
+                        raise ConfigError(
+                            f"uncertainty.{k}", getattr(self, k),
+                            "the paper's mass/damping/stiffness fractions and "
+                            "[uncertainty.physical] overlap (the moduli and the stiffness "
+                            "perturb the same matrix): leave the fractions out (they default "
+                            "to 0 with physical parameters) or set uncertainty.combine = true")
+        elif self.combine:
+            raise ConfigError("uncertainty.combine", True, "needs [uncertainty.physical]")
+
+    def physical_uncertainty(self):
+        """The :class:`~smartbeam.PhysicalUncertainty` of ``physical`` (None without)."""
+        if not self.physical:
+            return None
+        from ..systems.physical import PhysicalUncertainty
+
+        return PhysicalUncertainty({k: dict(v) if isinstance(v, tuple) else v
+                                    for k, v in self.physical})
+
+    def for_plant(self):
+        """What :func:`~smartbeam.uncertain_plant` takes for this study."""
+        from ..systems.uncertain import ParametricUncertainty
+
+        paper = ParametricUncertainty(mass=self.mass, damping=self.damping,
+                                      stiffness=self.stiffness)
+        phys = self.physical_uncertainty()
+        if phys is None:
+            return paper
+        return (phys, paper) if self.combine else phys
 
 
 @dataclass(frozen=True)
@@ -227,6 +272,9 @@ class Study:
         names = [c.name for c in self.loads]
         if len(set(names)) != len(names):
             raise ConfigError("loads", names, "load names must be unique")
+        phys = self.uncertainty.physical_uncertainty()
+        if phys is not None:
+            phys.resolve(self.beam)      # a range that leaves physical values names its path
 
     def assumptions(self) -> tuple[str, ...]:
         """The values the paper does not give, as this study sets them: one text each.
@@ -408,13 +456,25 @@ def _design_texts(study: Study) -> list[str]:
     return out
 
 
+def _uncertainty_texts(u: Uncertainty, beam) -> list[str]:
+    paper = (f"Uncertainty: +-{_pct(u.mass)} mass, +-{_pct(u.damping)} damping, "
+             f"+-{_pct(u.stiffness)} stiffness (the paper gives no values).")
+    phys = u.physical_uncertainty()
+    if phys is None:
+        return [paper]
+    ranges = ", ".join(f"{p.path} {_g(p.nominal)} +- {_g(p.half_width)} {p.unit}"
+                       for p in phys.resolve(beam))
+    out = [f"Physical uncertainty (exact LFT by re-assembly; Rayleigh alpha, beta or the modal "
+           f"damping matrix kept at the nominal): {ranges}."]
+    return out + [paper] if u.combine else out
+
+
 def _assumption_texts(study: Study) -> tuple[str, ...]:
     b, u, a = study.beam, study.uncertainty, study.analysis
     out = [_damping_text(b.damping),
            f"Sensor: current amplifier gain G_S = {_g(b.sensor_gain)} V/A (not in the paper).",
            *piezo_texts(b),
-           f"Uncertainty: +-{_pct(u.mass)} mass, +-{_pct(u.damping)} damping, "
-           f"+-{_pct(u.stiffness)} stiffness (the paper gives no values).",
+           *_uncertainty_texts(u, b),
            *_design_texts(study)]
     f1 = _first_frequency(b) if any(c.kind == "sinusoid" for c in study.loads) else None
     out += [_load_text(c, b, f1) for c in study.loads]

@@ -174,6 +174,10 @@ class PhysicalUncertainty:
             clean[path] = dict(r) if isinstance(r, Mapping) else float(r)
         object.__setattr__(self, "ranges", MappingProxyType(clean))
 
+    def __reduce__(self):          # a mapping proxy does not pickle (worker processes)
+        return (type(self), ({k: dict(v) if isinstance(v, Mapping) else v
+                              for k, v in self.ranges.items()},))
+
     @property
     def paths(self) -> tuple[str, ...]:
         return tuple(self.ranges)

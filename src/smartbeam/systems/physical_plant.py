@@ -181,6 +181,11 @@ class PhysicalUncertainPlant(UncertainPlant):
         return all(self._parameter(c).physical(d[c]) if self._parameter(c) is not None
                    else 1 + p[c] * d[c] > 1e-9 for c in self.channels)
 
+    def recipe_parts(self) -> tuple:
+        paper = any(c in CHANNELS for c in self.channels)
+        unc = (self.physical, self.uncertainty) if paper else self.physical
+        return (self.model, unc, {**dict(self.plant_kwargs), "combine": paper})
+
     def check_box(self, box: float) -> None:
         """ConfigError when sampling +-box takes a parameter outside physical values."""
         for c in self.channels:

@@ -178,6 +178,11 @@ class UncertainPlant(Frozen):
         p = dict(zip(CHANNELS, self.uncertainty.as_tuple(), strict=True))
         return all(1 + p[c] * float(deltas.get(c, 0.0)) > tol for c in CHANNELS)
 
+    def recipe_parts(self) -> tuple:
+        """``(model, uncertainty, kwargs)`` with ``uncertain_plant(model, uncertainty,
+        **kwargs)`` rebuilding this plant (picklable: the study's worker processes)."""
+        return (self.model, self.uncertainty, dict(self.plant_kwargs))
+
     def check_box(self, box: float) -> None:
         """Sampling +-box is always possible here (:meth:`at` takes any factor but 0)."""
 
