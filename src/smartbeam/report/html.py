@@ -16,6 +16,7 @@ import io
 from ..study.result import error_texts
 from .comparison import fmt, get, paper_comparison
 from .figures import DPI
+from .parameters import parameter_html, physical_intro
 
 __all__ = ["render_html", "figure_png", "CSS"]
 
@@ -100,7 +101,9 @@ def _summary_rows(s: dict, result) -> list:
         ("Critical frequency", fmt(get(s, "robust_stability.critical_frequency_rad_s")),
          "rad/s"),
         ("Destabilizing change: mass, damping, stiffness",
-         ", ".join(fmt(pct.get(k), 3) for k in ("mass", "damping", "stiffness")), "%"),
+         ", ".join(fmt(pct.get(k), 3) for k in ("mass", "damping", "stiffness")), "%")
+        if "units" not in (get(s, "robust_stability") or {}) else
+        ("Destabilizing change", ", ".join(f"{k} {fmt(v, 3)}" for k, v in pct.items()), "%"),
         ("Nominal performance peak: whole axis, band",
          f"{fmt(get(s, 'nominal_performance.peak'))}, "
          f"{fmt(get(s, 'nominal_performance.peak_band'))}", "\u2014 (paper 0.13)"),
@@ -234,14 +237,17 @@ def _hinf_plant_text(setup: str) -> str:
 
 def _robust_body(s, result, figs) -> str:
     rows = []
+    phys = bool(result.study.uncertainty.physical)
     for name, m in (get(s, "robust_stability.per_controller") or {}).items():
         if "error" in m:
             rows.append((_e(name), _e(m["error"]), "", "", ""))
             continue
         pct = m.get("destabilizing") or {}
+        keys = list(pct) if "units" in m else ["mass", "damping", "stiffness"]
         rows.append((_e(name), _e(fmt(m.get("margin"))),
                      _e(fmt(m.get("critical_frequency_rad_s"))),
-                     _e(", ".join(fmt(pct.get(k), 3) for k in ("mass", "damping", "stiffness"))),
+                     _e(", ".join((f"{k} " if "units" in m else "") + fmt(pct.get(k), 3)
+                                  for k in keys)),
                      _e(fmt(m.get("physical")))))
     u = result.study.uncertainty
     text = (f"<p>Parametric uncertainty \u00b1{100 * u.mass:g} % mass, \u00b1{100 * u.damping:g} "
@@ -250,9 +256,11 @@ def _robust_body(s, result, figs) -> str:
             "margin above 1 means stable for the whole box; the upper end is attained by the "
             "destabilizing change shown (as percent of each matrix). \u03bc-analysis runs on "
             "the design model, as in the paper.</p>")
+    text = physical_intro(result, _e) if phys else text
     return text + _table(["controller", "margin [lower, upper]", "critical \u03c9 (rad/s)",
+                          "destabilizing change (%)" if phys else
                           "destabilizing mass, damping, stiffness (%)", "physical"], rows,
-                         numeric=(1, 2, 3)) + figs("robustness")
+                         numeric=(1, 2, 3)) + parameter_html(s, _table, _e) + figs("robustness")
 
 
 def _performance_body(s, result, figs) -> str:

@@ -82,7 +82,26 @@ def _robustness_figures(result):
     return [FigureEntry("mu", "robustness", "\u03bc\u0394 upper bound (dashed), lower "
                         "bound (dotted) and the unstructured bound \u03c3\u0304 (solid) of the "
                         "closed loop's \u0394 channels; below 1 means robustly stable.", fig,
-                        paper="Figure 18")]
+                        paper="Figure 18"), *_parameter_figures(result)]
+
+
+def _parameter_figures(result):
+    """Bars of the certified margin of each physical parameter alone, then all together."""
+    per = getattr(result, "parameter_margins", None) or {}
+    values = {}
+    for ctrl, params in per.items():
+        both = {**params, "all together": result.robust_stability.get(ctrl)}
+        for path, m in both.items():
+            lo = float(m.margin[0]) if _ok(m) else np.nan
+            label = path.replace(".", "\n").replace("all together", "all\ntogether")
+            values.setdefault(label, {})[ctrl] = lo if np.isfinite(lo) else np.nan
+    if not values:
+        return []
+    fig = F.plot_load_summary(values, ylabel="stability margin (x range)", scale=1.0)
+    return [FigureEntry("parameter_margins", "robustness", "Certified robust-stability margin "
+                        "(lower bound, in units of each range) of each uncertain physical "
+                        "parameter alone and of all together, per controller; above 1: "
+                        "robustly stable for that range.", fig)]
 
 
 def _performance_figures(result):

@@ -74,7 +74,23 @@ def _robust_performance(up, K, weight, analysis):
         return failure, failure
 
 
+def _one_parameter(up, path, K, analysis):
+    """Robust stability against the physical parameter ``path`` alone (or Failure)."""
+    from ..systems.physical import PhysicalUncertainty
+
+    model, unc, kw = up.recipe_parts() if not isinstance(up, tuple) else up
+    phys = unc[0] if isinstance(unc, tuple) else unc
+    kw = {k: v for k, v in kw.items() if k != "combine"}
+    try:
+        one = uncertain_plant(model, PhysicalUncertainty({path: phys.ranges[path]}), **kw)
+        return margins.robstab(one, K, max_time=analysis.mu_time_limit)
+    except SmartBeamError as e:
+        return Failure.from_exception(e)
+
+
 def _task(kind, up, K, weight, analysis):
+    if isinstance(kind, tuple):      # ("rs1", path): one physical parameter alone
+        return _one_parameter(up, kind[1], K, analysis)
     if isinstance(up, tuple):        # in a worker process: rebuild from picklable parts
 
         model, unc, kw = up
@@ -123,7 +139,11 @@ class MuPhase:
     def submit(self, up, controllers: dict, weight, analysis) -> None:
         """Start robust stability (with sampling) and robust performance of each controller."""
         self._tasks = [("rs", n) for n in controllers] + [("rp", n) for n in controllers]
+        paths = tuple(getattr(getattr(up, "physical", None), "paths", ()))
+        if len(paths) > 1:           # "which parameter matters": each alone, then all
+            self._tasks += [(("rs1", p), n) for n in controllers for p in paths]
         self._names = list(controllers)
+        self.per_parameter = {}
         self._t_submit = time.perf_counter()
         if self._ex is None:
             self._run = lambda t: _task(t[0], up, controllers[t[1]], weight, analysis)
@@ -153,8 +173,11 @@ class MuPhase:
             if clock is not None:
                 clock.start(phase)
             for t in self._tasks:
-                if t[0] == kind:
+                if t[0] == kind or (kind == "rs" and isinstance(t[0], tuple)):
                     out[t] = self._run(t) if self._ex is None else self._futs[t].result()
+        for t, v in out.items():
+            if isinstance(t[0], tuple):
+                self.per_parameter.setdefault(t[1], {})[t[0][1]] = v
         rs, samples, perf = {}, {}, {}
         for name in self._names:
             rs[name], samples[name], err = out["rs", name]
@@ -173,7 +196,8 @@ class MuPhase:
             return {}
         out = {}
         for kind, phase in (("rs", "robustness"), ("rp", "performance")):
-            ends = [v for t, v in self._done_at.items() if t[0] == kind]
+            ends = [v for t, v in self._done_at.items()
+                    if t[0] == kind or (kind == "rs" and isinstance(t[0], tuple))]
             if ends:
                 out[phase] = max(ends) - self._t_submit
         return out

@@ -130,6 +130,9 @@ class StudyResult(SummaryRepr, Frozen):
     timings_s: Mapping[str, float]
     provenance: Mapping[str, object]
     errors: Mapping[str, Failure] = field(default_factory=dict)  # phase/controller -> failure
+    # physical uncertainty only: controller -> path -> StabilityMargin (or Failure) of that
+    # parameter alone (``robust_stability`` has them all together)
+    parameter_margins: Mapping[str, Mapping] = field(default_factory=dict)
 
     @property
     def failed(self) -> bool:

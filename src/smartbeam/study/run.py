@@ -223,6 +223,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         clock.start("spillover")
         spill = _spillover(truth, P, outcomes, study)
         rs, samples, perf = mu.results(errors, clock=clock)
+        per_parameter = mu.per_parameter
         clock.stop()
         clock.timings.update(mu.timings)
     clock.timings["total"] = time.perf_counter() - t0
@@ -237,4 +238,4 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         robust_stability=rs, performance=perf, sensitivity=sens, sampling=samples,
         loads=loads, spillover=spill, claims=_claims((rs, loads, spill, outcomes, perf), study),
         assumptions=study.assumptions(), timings_s=dict(clock.timings),
-        provenance=_provenance(study), errors=errors)
+        provenance=_provenance(study), errors=errors, parameter_margins=per_parameter)

@@ -21,6 +21,14 @@ def _margin(m):
                 "physical": None, "error": str(m) if m else "not computed"}
     d = m.destabilizing or {}
     pct = getattr(m, "destabilizing_percent", None) or {}
+    units = getattr(m, "units", None)
+    if units:       # physical parameters: keyed by path, with SI values and units
+        dd = m.destabilizing_delta or {}
+        return {"margin": list(m.margin), "critical_frequency_rad_s": m.critical_frequency,
+                "destabilizing": {k: pct.get(k, np.nan) for k in units},
+                "destabilizing_delta": {k: dd.get(k, np.nan) for k in units},
+                "destabilizing_value": {k: d.get(k, np.nan) for k in units},
+                "units": dict(units), "physical": getattr(m, "physical", None)}
     return {"margin": list(m.margin), "critical_frequency_rad_s": m.critical_frequency,
             "destabilizing": {k: pct.get(k, np.nan) for k in ("mass", "damping", "stiffness")},
             "destabilizing_delta": {k: d.get(k, np.nan) for k in ("mass", "damping",
@@ -90,6 +98,9 @@ def summarize(result) -> dict:
         "claims": [{"claim": c.text, "holds": c.holds, "detail": c.detail}
                    for c in result.claims],
         "assumptions": list(result.assumptions),
+        **({"parameter_margins": {c: {p: _margin(m) for p, m in per.items()}
+                                  for c, per in result.parameter_margins.items()}}
+           if getattr(result, "parameter_margins", None) else {}),
         "errors": error_texts(result.errors),
         "timings_s": dict(result.timings_s),
         "provenance": dict(result.provenance),
