@@ -4,8 +4,16 @@ scalars and arrays of scalars; the stdlib only reads TOML)."""
 from __future__ import annotations
 
 import math
+import re
 
 __all__ = ["dumps"]
+
+_BARE = re.compile(r"^[A-Za-z0-9_-]+$")
+
+
+def _key(k: str) -> str:
+    """A key as TOML writes it: bare, or quoted (a dotted path such as "piezo.d31")."""
+    return k if _BARE.match(k) else _value(str(k))
 
 
 def _value(v) -> str:
@@ -44,18 +52,18 @@ def _table(lines: list[str], name: str, d: dict, comments: dict) -> None:
         if v is None:
             continue
         note = comments.get(f"{name}.{k}" if name else k)
-        lines.append(f"{k} = {_value(v)}" + (f"  # {note}" if note else ""))
+        lines.append(f"{_key(k)} = {_value(v)}" + (f"  # {note}" if note else ""))
     if name and (scalars or not subs):
         lines.append("")
     for k, v in subs.items():
-        full = f"{name}.{k}" if name else k
+        full = f"{name}.{_key(k)}" if name else _key(k)
         if isinstance(v, dict):
             _table(lines, full, v, comments)
         else:
             for item in v:
                 lines.append(f"[[{full}]]")
                 for kk, vv in item.items():
-                    lines.append(f"{kk} = {_value(vv)}")
+                    lines.append(f"{_key(kk)} = {_value(vv)}")
                 lines.append("")
 
 
@@ -68,6 +76,9 @@ def dumps(data: dict, comments: dict | None = None, header: str = "") -> str:
     [beam]
     length = 1.0
     theory = "timoshenko"
+    >>> print(dumps({"physical": {"piezo.d31": 0.2}}), end="")
+    [physical]
+    "piezo.d31" = 0.2
     """
     lines = [f"# {ln}" if ln else "#" for ln in header.splitlines()]
     if lines:
