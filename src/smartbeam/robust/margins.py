@@ -336,7 +336,10 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
         phys = bool(up.delta_physical(dest_delta))
         if verify:
             ver = _verify(up, K, dest_delta, sw.critical_frequency)
-            if not ver["verified"]:
+            if ver["verified"] is None:
+                notes.append("the destabilizing values were not checked by re-assembly: "
+                             + ver.get("detail", "not physical"))
+            elif not ver["verified"]:
                 notes.append("WARNING: the rebuilt model at the destabilizing values has no "
                              "closed-loop pole within the tolerance of the critical frequency "
                              f"(distance {ver['pole_distance']:.3g}); treat margin[1] with care")
