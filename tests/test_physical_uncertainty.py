@@ -222,12 +222,44 @@ def test_non_affine_parameter_refused():
     ({"material.youngs": 0.1}, "material.youngs", "not an uncertain physical parameter"),
     ({"piezo.d31": 0.0}, "piezo.d31", "empty"),
     ({"piezo.d31": {"half_width": 0}}, "piezo.d31", "empty"),
-    ({"patches[0].thickness": 0.05}, "patches[0].thickness", "not supported"),
 ])
 def test_bad_ranges(ranges, field, text):
     with pytest.raises(ConfigError, match=text) as e:
         sb.PhysicalUncertainty(ranges)
     assert e.value.field == field
+
+
+@pytest.mark.parametrize("reduced", [None, 6])
+def test_thickness_cubic_lft_is_exact(reduced):
+    """patches[i].thickness enters EI cubically: a Horner LFT of one repeated block."""
+    model = sb.assemble(_spec())
+    model = model if reduced is None else model.reduced(reduced)
+    one = sb.uncertain_plant(model, sb.PhysicalUncertainty({"patches[2].thickness": 0.2}))
+    assert one.curvature["patches[2].thickness"] <= 1e-12       # cubic fit residual
+    for d in (-1.0, -0.37, 0.81):
+        assert _rel(one.rebuild({"patches[2].thickness": d}),
+                    one.lft_at({"patches[2].thickness": d})) <= 1e-10
+    ranges = {k: v for k, v in ALL.items() if k not in ("piezo.youngs_modulus",
+                                                        "piezo.density")}
+    ranges.update({"patches[1].thickness": 0.1, "patches[3].thickness": 0.2})
+    up = sb.uncertain_plant(model, sb.PhysicalUncertainty(ranges))
+    rng = np.random.default_rng(3)
+    for _ in range(2):
+        d = {c: float(x) for c, x in zip(up.channels, rng.uniform(-1, 1, len(up.channels)),
+                                          strict=True)}
+        assert _rel(up.rebuild(d), up.lft_at(d)) <= 1e-10
+
+
+def test_thickness_refusals():
+    with pytest.raises(ConfigError, match="cross terms") as e:
+        sb.uncertain_plant(sb.assemble(_spec()), sb.PhysicalUncertainty(
+            {"patches[0].thickness": 0.1, "piezo.youngs_modulus": 0.1}))
+    assert e.value.field == "patches[0].thickness"
+    with pytest.raises(AssumptionError, match="patches\\[0\\].thickness"):
+        sb.uncertain_plant(sb.assemble(dataclasses.replace(_spec(), theory="timoshenko")),
+                           sb.PhysicalUncertainty({"patches[0].thickness": 0.1}))
+    with pytest.raises(ConfigError, match="patches\\[0\\].thickness"):
+        sb.PhysicalUncertainty({"patches[0].thickness": 1.0}).resolve(_spec())   # h_p = 0
 
 
 @pytest.mark.parametrize("ranges, field, value", [

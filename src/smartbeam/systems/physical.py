@@ -23,10 +23,9 @@ piezo.d31                  m/V         actuator column and sensor row of every p
 patches[i].d31             m/V         that patch's actuator column and sensor row
 beam.sensor_gain           V/A         every sensor row (voltage measurement only)
 beam.tip_mass              kg          the tip node's w entry of M, affine
+patches[i].thickness       m           that patch's EI (cubic), mass (linear) and coupling
+                                       arm (h + h_p)/2 (linear): a cubic in delta
 =========================  ==========  =========================================================
-
-``patches[i].thickness`` enters cubically (EI has :math:`h_p^3` terms) and is not supported
-yet (refused with a ConfigError).
 """
 
 from __future__ import annotations
@@ -52,8 +51,9 @@ PARAMETERS = MappingProxyType({
     "patches[i].d31": ("m/V", "same-sign"),
     "beam.sensor_gain": ("V/A", "positive"),
     "beam.tip_mass": ("kg", "non-negative"),
+    "patches[i].thickness": ("m", "positive"),
 })
-_LATER = {"patches[i].thickness": "enters cubically (EI has h_p^3 terms); not supported yet"}
+_LATER: dict = {}
 _LIMIT_TEXT = {"positive": "must stay > 0", "same-sign": "must keep its sign and stay non-zero",
                "non-negative": "must stay >= 0"}
 

@@ -50,14 +50,13 @@ from ._ss import held_system, recipe
 from .blocks import RealRepeated
 from .lft import lft
 from .physical import Parameter, PhysicalUncertainty, pattern
+from .physical_lft import RANK_TOL, factor, horner, interconnect, label
 from .physical_model import AFFINE_TOL, Reassembler, coefficients
 from .plant import GeneralizedPlant, plant, second_order_realization
 from .uncertain import CHANNELS, ParametricUncertainty, UncertainPlant, balanced_factors
 
 __all__ = ["PhysicalUncertainPlant", "physical_uncertain_plant", "RANK_TOL"]
 
-#: singular values of the equilibrated derivative below RANK_TOL * the largest are dropped
-RANK_TOL = 1e-9
 _COUPLING = ("piezo.d31", "patches[i].d31", "beam.sensor_gain")
 
 
@@ -202,41 +201,6 @@ class PhysicalUncertainPlant(UncertainPlant):
                 "detail": "critical at infinity: not checked by re-assembly"}
 
 
-def _factor(J: np.ndarray, rows=None, cols=None):
-    """(L, R, kept singular values, first dropped / largest) with J ~= L R (module notes).
-
-    The SVD is taken of J without its zero rows and columns (kept exactly zero) after a
-    bounded Ruiz equilibration (rows and columns scaled to unit max-norm, 30 sweeps), so that
-    entries of very different units and sizes (w and theta DOFs, forces and voltages) are all
-    resolved to round-off; the rank tolerance :data:`RANK_TOL` applies to that matrix.
-    ``rows`` and ``cols`` are accepted for the callers' documentation only.
-    """
-    nzr = np.flatnonzero(np.abs(J).max(axis=1) > 0)
-    nzc = np.flatnonzero(np.abs(J).max(axis=0) > 0)
-    L = np.zeros((J.shape[0], 0))
-    R = np.zeros((0, J.shape[1]))
-    if nzr.size == 0:
-        return L, R, np.zeros(0), 0.0
-    Js = J[np.ix_(nzr, nzc)]
-    dr, dc = np.ones(nzr.size), np.ones(nzc.size)
-    for _ in range(30):
-        r = np.sqrt(np.abs(Js).max(axis=1))
-        c = np.sqrt(np.abs(Js).max(axis=0))
-        Js = Js / r[:, None] / c[None, :]
-        dr, dc = dr / r, dc / c
-        if max(abs(r - 1).max(), abs(c - 1).max()) < 1e-3:
-            break
-    U, S, Vt = np.linalg.svd(Js, full_matrices=False)
-    k = int(np.sum(S > RANK_TOL * S[0]))
-    sq = np.sqrt(S[:k])
-    L = np.zeros((J.shape[0], k))
-    R = np.zeros((k, J.shape[1]))
-    L[nzr] = (U[:, :k] * sq) / dr[:, None]
-    R[:, nzc] = (sq[:, None] * Vt[:k]) / dc[None, :]
-    dropped = float(S[k] / S[0]) if k < S.size else 0.0
-    return L, R, S[:k], dropped
-
-
 def _scale_of(d: np.ndarray, x0: np.ndarray, axis: int):
     """Indices where d (columns: axis 0 sums rows) is non-zero and the common factor c with
     d = c x0 there; None when d is not such a scaling."""
@@ -253,22 +217,50 @@ def _scale_of(d: np.ndarray, x0: np.ndarray, axis: int):
     return sel, c
 
 
-def _balance(B, C, D, nd):
-    """Scale each Delta channel (u -> t u, y -> y / t; Delta = delta I is unchanged) so that
-    its input column [B; D_out] and output row [C, D_in] have equal norms (outside the
-    Delta-Delta block): the equilibration of :func:`_factor` leaves physical units in the
-    channels that make the feedthroughs between blocks needlessly large."""
-    B, C, D = B.copy(), C.copy(), D.copy()
-    for i in range(nd):
-        b = np.hypot(np.linalg.norm(B[:, i]), np.linalg.norm(D[nd:, i]))
-        c = np.hypot(np.linalg.norm(C[i]), np.linalg.norm(D[i, nd:]))
-        if b > 0 and c > 0:
-            t = np.sqrt(c / b)
-            B[:, i] *= t
-            D[:, i] *= t
-            C[i] /= t
-            D[i] /= t
-    return B, C, D
+_POLYNOMIAL = {"patches[i].thickness": 3}
+#: parameters that multiply a layer thickness's polynomial (E_p h_p^3, rho_p h_p): their joint
+#: LFT would need the products' cross terms, which the separate blocks do not carry
+_TIMES_THICKNESS = ("piezo.youngs_modulus", "piezo.density")
+
+
+def _check_products(paths) -> None:
+    thick = [p for p in paths if pattern(p) == "patches[i].thickness"]
+    other = [p for p in paths if p in _TIMES_THICKNESS]
+    if thick and other:
+        raise ConfigError(thick[0], other[0], f"{thick[0]} and {other[0]} multiply in the "
+                          "layer's stiffness or mass, and their cross terms are not in the "
+                          "LFT: uncertain together they are not supported (take one of them)")
+#: the polynomial's coefficients are fitted at these deltas (and delta = 0)
+_NODES = (-1.0, -0.5, 0.5, 1.0)
+
+
+def _polynomial_channels(rb, prm, nominal, meas, n, ny, nu):
+    """[J_1, ..., J_k] of a parameter entering as a polynomial of degree k in delta, and the
+    relative residual of the fit (checked: the polynomial is exact to round-off)."""
+    deg = _POLYNOMIAL[pattern(prm.path)]
+    c0 = coefficients(rb.model_at({**nominal}), meas)
+    cs = [coefficients(rb.model_at({**nominal, prm.path: prm.value(d)}), meas) for d in _NODES]
+    V = np.array([[d**k for k in range(1, deg + 1)] for d in _NODES])
+    coef, rel = [], 0.0
+    for part in range(6):
+        x0 = c0.parts()[part]
+        Y = np.stack([c.parts()[part] - x0 for c in cs]).reshape(len(_NODES), -1)
+        X = np.linalg.lstsq(V, Y, rcond=None)[0]
+        ref = float(np.abs(X).max()) + 1e-13 * float(np.abs(x0).max()) if Y.size else 0.0
+        if ref > 0:
+            rel = max(rel, float(np.abs(V @ X - Y).max()) / ref)
+        coef.append(X.reshape((deg,) + x0.shape))
+    if not rel <= AFFINE_TOL:
+        raise AssumptionError(
+            f"{prm.path} is not a polynomial of degree {deg} in the model (relative residual "
+            f"{rel:.3g} > {AFFINE_TOL:g}); a Timoshenko beam's shear parameter makes it "
+            "rational")
+    Js = []
+    for k in range(deg):
+        dM, dD, dK, dBa, dCv, dCq = (c[k] for c in coef)
+        Js.append(np.block([[-dM, -dD, -dK, dBa],
+                            [np.zeros((ny, n)), dCv, dCq, np.zeros((ny, nu))]]))
+    return Js, rel
 
 
 def physical_uncertain_plant(model, uncertainty: PhysicalUncertainty,
@@ -276,6 +268,7 @@ def physical_uncertain_plant(model, uncertainty: PhysicalUncertainty,
                              **plant_kwargs) -> PhysicalUncertainPlant:
     """Build the plant of the module notes (called by :func:`~smartbeam.uncertain_plant`)."""
     params = uncertainty.resolve(model.spec)
+    _check_products(uncertainty.paths)
     P = plant(model, **plant_kwargs)
     rb = Reassembler(model)
     meas = P.measurement
@@ -293,6 +286,13 @@ def physical_uncertain_plant(model, uncertainty: PhysicalUncertainty,
     rows = [slice(0, n), slice(n, n + ny)]
     cols = [slice(0, n), slice(n, 2 * n), slice(2 * n, 3 * n), slice(3 * n, 3 * n + nu)]
     for prm in params:
+        if pattern(prm.path) in _POLYNOMIAL:
+            Js, rel = _polynomial_channels(rb, prm, nominal, meas, n, ny, nu)
+            curv[prm.path] = rel
+            group = horner(Js)
+            ranks[prm.path] = int(sum(g[2].shape[0] for g in group))
+            segs.append((prm.path, group))
+            continue
         vals = [{**nominal, prm.path: prm.value(d)} for d in (-1.0, 0.0, 1.0)]
         dX, rel, _ = rb.derivative(prm.path, *vals, measurement=meas)
         curv[prm.path] = rel
@@ -303,7 +303,7 @@ def physical_uncertain_plant(model, uncertainty: PhysicalUncertainty,
                 "of a Timoshenko beam with patches moves its shear parameter non-linearly)")
         J = np.block([[-dX.M, -dX.D, -dX.K, dX.Ba],
                       [np.zeros((ny, n)), dX.Cv, dX.Cq, np.zeros((ny, nu))]])
-        _, _, sv, _ = _factor(J, rows, cols)
+        _, _, sv, _ = factor(J, rows, cols)
         rank = int(sv.size)
         if rank == 0:
             raise ConfigError(prm.path, prm.nominal, "does not enter the plant (its derivative "
@@ -325,8 +325,8 @@ def physical_uncertain_plant(model, uncertainty: PhysicalUncertainty,
                 group.append(("gain" if prm.path == "beam.sensor_gain" else "out", sout, c))
             segs.append((prm.path, group))
         else:
-            L, R, _, _ = _factor(J, rows, cols)
-            segs.append((prm.path, [("J", L, R)]))
+            L, R, _, _ = factor(J, rows, cols)
+            segs.append((prm.path, [("J", L, R, [], 1)]))
     if parametric is not None:
         Lp = balanced_factors(model)
         for c, p in zip(CHANNELS, parametric.as_tuple(), strict=True):
@@ -336,76 +336,21 @@ def physical_uncertain_plant(model, uncertainty: PhysicalUncertainty,
             L = np.vstack([-sq * Lp[c], np.zeros((ny, k))])
             R = np.zeros((k, 3 * n + nu))
             R[:, cols[CHANNELS.index(c)]] = sq * Lp[c].T
-            segs.append((c, [("J", L, R)]))
+            segs.append((c, [("J", L, R, [], 1)]))
             ranks[c] = k
     return _assemble(model, P, s, uncertainty, parametric, params, segs, ranks, curv,
                      (A, Tq, Tv, Tf), plant_kwargs)
 
 
-def _label(path: str) -> str:
-    """Signal-name form of a path (python-control allows no dots): patches[1].d31 ->
-    patches1_d31."""
-    return path.replace("[", "").replace("]", "").replace(".", "_")
-
-
-def _multiplied(signal, placed, kind):
-    """``signal`` (rows over xi) plus the multiplier channels of ``kind`` acting on it."""
-    out = signal.copy()
-    for _, g, E in placed:
-        if g[0] == kind:
-            S = np.eye(signal.shape[0])[g[1]]
-            out += np.sign(g[2]) * np.sqrt(abs(g[2])) * S.T @ E
-    return out
-
-
 def _assemble(model, P, s, uncertainty, parametric, params, segs, ranks, curv, real, kw):
-    A, Tq, Tv, Tf = real
-    n, nu, nw, nz = model.n_coords, P.nu, P.nw, P.nz
-    nx = A.shape[0]
-    sizes = []
-    for _, group in segs:
-        sizes.append([g[1].size if g[0] != "J" else g[1].shape[1] for g in group])
-    nd = int(sum(map(sum, sizes)))
-    N = nx + nd + nw + nu
-    eye = np.eye(N)
-    Ex, Ew, Eu = eye[:nx], eye[nx + nd:nx + nd + nw], eye[nx + nd + nw:]
-    placed, start = [], nx
-    for (name, group), sz in zip(segs, sizes, strict=True):
-        for g, k in zip(group, sz, strict=True):
-            placed.append((name, g, eye[start:start + k]))
-            start += k
-    Ud = _multiplied(Eu, placed, "in")
-    F = model.force_matrix(P.disturbance_nodes)
-    f = F @ Ew[:F.shape[1]] + model.actuator_matrix @ Ud
-    ysig = s.C[nz:] @ Ex
-    for _, g, E in placed:
-        if g[0] == "J":
-            f += g[1][:n] @ E
-            ysig += g[1][n:] @ E
-    xdot = A @ Ex + Tf @ f
-    V = np.vstack([Tv @ xdot, Tv @ Ex, Tq @ Ex, Ud])
-    y1 = _multiplied(ysig, placed, "out")
-    y2 = _multiplied(y1, placed, "gain")
-    WU = np.vstack([Ew, Eu])
-    ydelta = []
-    for _, g, _E in placed:
-        kind = g[0]
-        if kind == "J":
-            ydelta.append(g[2] @ V)
-        else:
-            src = {"in": Eu, "out": ysig, "gain": y1}[kind]
-            rows_of = np.eye(src.shape[0])[g[1]]
-            ydelta.append(np.sqrt(abs(g[2])) * rows_of @ src)
-    out = np.vstack([*ydelta, s.C[:nz] @ Ex + s.D[:nz] @ WU, y2 + s.D[nz:] @ WU])
-    B, C, D = _balance(xdot[:, nx:], out[:, :nx], out[:, nx:], nd)
+    A, B, C, D, sizes = interconnect(model, P, s, segs, real)
     names = [name for name, _ in segs]
-    tags = [_label(nm) for nm in names]
+    tags = [label(nm) for nm in names]
     ins = [f"u_{nm}[{i}]" for nm, sz in zip(tags, sizes, strict=True) for i in range(sum(sz))]
     outs = [f"y_{nm}[{i}]" for nm, sz in zip(tags, sizes, strict=True)
             for i in range(sum(sz))]
-    sys = recipe(A, B, C, D,
-                 inputs=ins + list(s.input_labels), outputs=outs + list(s.output_labels),
-                 name="smartbeam_physical")
+    sys = recipe(A, B, C, D, inputs=ins + list(s.input_labels),
+                 outputs=outs + list(s.output_labels), name="smartbeam_physical")
     return PhysicalUncertainPlant(
         sys=sys, nominal=P, uncertainty=parametric or ParametricUncertainty(),
         channels=tuple(names), blocks=tuple(RealRepeated(int(sum(sz))) for sz in sizes),
