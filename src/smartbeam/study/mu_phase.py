@@ -55,7 +55,9 @@ def _robust_stability(up, K, analysis):
     except SmartBeamError as e:
         m = err = Failure.from_exception(e)
     try:
-        s = sampling.sample_robustness(up, K, n=analysis.samples, seed=analysis.seed,
+        # at least the 2^k vertices (many physical parameters)
+        n = max(analysis.samples, 2 ** len(up.channels))
+        s = sampling.sample_robustness(up, K, n=n, seed=analysis.seed,
                                        margin=None if isinstance(m, Failure) else m,
                                        max_time=analysis.mu_time_limit)
     except SmartBeamError as e:
