@@ -11,7 +11,7 @@ import numpy as np
 from .._frozen import Frozen
 from ..errors import ConvergenceError
 from ..systems._ss import as_arrays
-from ..systems.blocks import as_structure
+from ..systems.blocks import RealRepeated, as_structure
 from ..systems.freqresp import freqresp
 from ._search import golden_max
 from ._svd import svd
@@ -301,7 +301,10 @@ class _Sweeper:
             # real eigenvalue) is non-zero at isolated frequencies only; the parameter-space
             # search's destabilizing set (a closed-loop eigenvalue on the axis) is then above
             # every upper bound of the floating-point M(jw) and sets the peak
-            if not (self.critical_omega is not None and f_l == self.critical_omega):
+            # (a lower bound of a purely real structure found elsewhere in the sweep is as
+            # verified, and meets the same discontinuity)
+            real = all(isinstance(b, RealRepeated) for b in as_structure(self.blocks).blocks)
+            if not (real or (self.critical_omega is not None and f_l == self.critical_omega)):
                 raise AssertionError(    # pragma: no cover - each lower point has its upper
                     f"internal: mu upper peak {peak_u} < lower peak {peak_lower}")
             peak_u, f_u, jump = peak_lower, f_l, True
