@@ -60,8 +60,9 @@ def parameter_html(s: dict, table, escape) -> str:
                         [tuple(escape(str(c)) for c in r) for r in rows], numeric=(2, 3))
 
 
-def physical_intro(result, escape) -> str:
+def physical_intro(result, escape, axis_text: str = "") -> str:
     """The robustness section's first paragraph for a study with physical uncertainty."""
     return ("<p>Physical parameters as real repeated scalars of the LFT (exact, by re-assembly "
             "of the FE model): " + escape("; ".join(a for a in result.assumptions
-                                                    if a.startswith("Physical"))) + "</p>")
+                                                    if a.startswith("Physical")))
+            + " " + axis_text + "</p>")
