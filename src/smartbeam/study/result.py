@@ -136,6 +136,9 @@ class StudyResult(SummaryRepr, Frozen):
     # spec ("vibration", "paper") -> SensitivityLimit or Failure: what no controller can do
     limits: Mapping[str, object] = field(default_factory=dict)
     errors: Mapping[str, Failure] = field(default_factory=dict)  # phase/controller -> failure
+    # physical uncertainty only: controller -> path -> StabilityMargin (or Failure) of that
+    # parameter alone (``robust_stability`` has them all together)
+    parameter_margins: Mapping[str, Mapping] = field(default_factory=dict)
 
     @property
     def failed(self) -> bool:

@@ -21,7 +21,7 @@ from ..simulation.simulate import simulate_many
 from ..systems._ss import held_system
 from ..systems.lft import lft_arrays
 from ..systems.plant import plant as make_plant
-from ..systems.uncertain import ParametricUncertainty, uncertain_plant
+from ..systems.uncertain import uncertain_plant
 from .controllers import closed_loop_outcome, design_controllers
 from .frequency import performance_weight, sensitivity_curves
 from .limits import performance_limits
@@ -237,8 +237,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         w = study.weights
         P = make_plant(model, voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
         u = study.uncertainty
-        up = uncertain_plant(model, ParametricUncertainty(mass=u.mass, damping=u.damping,
-                                                          stiffness=u.stiffness),
+        up = uncertain_plant(model, u.for_plant(), combine=u.combine,
                              voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
         weight = performance_weight(study, model)
         clock.start("design")
@@ -259,6 +258,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         clock.start("spillover")
         spill = _spillover(truth, P, outcomes, study)
         rs, samples, perf = mu.results(errors, clock=clock)
+        per_parameter = mu.per_parameter
         clock.stop()
         clock.timings.update(mu.timings)
     clock.timings["total"] = time.perf_counter() - t0
@@ -275,4 +275,4 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         loads=loads, spillover=spill,
         claims=_claims((rs, loads, spill, outcomes, perf, limits), study),
         assumptions=study.assumptions(), timings_s=dict(clock.timings),
-        provenance=_provenance(study), errors=errors)
+        provenance=_provenance(study), errors=errors, parameter_margins=per_parameter)
