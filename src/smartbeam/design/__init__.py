@@ -1,0 +1,1 @@
+"""Robust designs that need both mu-analysis and H-infinity synthesis (mu-synthesis, worst-case gain)."""

@@ -1,0 +1,53 @@
+"""The D step of D-K iteration: pointwise D scalings on a grid, fitted by rational D(s)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..robust.mu import solve
+from ..systems.blocks import Structure
+from ..systems.freqresp import freqresp
+from ._dfit import ScalingFit, fit_magnitude
+from ._scaled import complexified, scalar_map
+
+__all__ = ["pointwise_scalings", "fit_scalings"]
+
+_CLIP = 1e4     # pointwise scalings are clipped to [median / _CLIP, median * _CLIP]
+
+
+def pointwise_scalings(N, st: Structure, omega: np.ndarray, rtol: float):
+    """(complex mu upper bounds, per-scalar D magnitudes (k x n_scalars)) on ``omega``.
+
+    Real blocks are treated as complex; the diagonal D scalings of each frequency's
+    (certified) complex-mu upper bound are read per scalar and normalized by the
+    performance block's, and the square root taken (the sigma_max form
+    :math:`\\bar\\sigma(D^{1/2} M D^{-1/2})`).
+    """
+    sc = complexified(st)
+    G = freqresp((N.A, N.B, N.C, N.D), omega)
+    smap = scalar_map(st)
+    perf = st.row_slices[-1]
+    up = np.zeros(omega.size)
+    d = np.ones((omega.size, len(smap)))
+    prev = None
+    for k in range(omega.size):
+        prev = solve(G[:, :, k], sc, lower=False, warm_start=prev, rtol=rtol, full=False,
+                     max_newton=300, max_time=5.0)
+        up[k] = prev.upper
+        Dr = np.real(np.diag(prev.scalings.D_right))
+        dp = float(np.mean(Dr[perf]))
+        for j, (ii, _) in enumerate(smap):
+            d[k, j] = np.sqrt(max(float(np.mean(Dr[ii])), 1e-300) / max(dp, 1e-300))
+    return up, d
+
+
+def fit_scalings(omega, mu_up, d, *, max_order: int, tol: float) -> list[ScalingFit]:
+    """One :func:`fit_magnitude` per scalar, weighted by (mu / max mu)^2."""
+    wt = (mu_up / max(float(mu_up.max()), 1e-300)) ** 2
+    fits = []
+    for j in range(d.shape[1]):
+        col = d[:, j]
+        med = float(np.median(col))
+        col = np.clip(col, med / _CLIP, med * _CLIP)
+        fits.append(fit_magnitude(omega, col, wt, max_order=max_order, tol=tol))
+    return fits

@@ -1,0 +1,268 @@
+r"""mu-synthesis by D-K iteration (MATLAB's ``musyn``), with certified progress.
+
+Each iteration: (K step) an H-infinity controller for the D-scaled plant
+:math:`\mathrm{diag}(D(s), I)\,P\,\mathrm{diag}(D(s)^{-1}, I)` by :func:`~smartbeam.hinfsyn`;
+(analysis) the mu upper and lower bounds of the *unscaled* closed loop
+:math:`F_\ell(P, K)` with the structure as given (real blocks as real) by
+:func:`~smartbeam.mu_response` on the design grid; (D step) pointwise D scalings of the
+closed loop with real blocks treated as complex, fitted per scalar by stable minimum-phase
+rational :math:`D(s)` (:mod:`smartbeam.design._dfit`). The controller with the smallest
+certified peak is kept; the returned peak is recomputed by the package's full mu sweep
+(:func:`smartbeam.robust.mu_sweep.sweep_system`: pole-aware grid, refinement, polish). See
+``docs/musyn.md``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from .._threads import with_blas_threads
+from ..errors import ConfigError, ConvergenceError, SmartBeamError
+from ..robust.mu_response import mu_response
+from ..robust.mu import solve
+from ..synthesis.hinf import hinfsyn
+from ..synthesis.reduce import reduce as reduce_controller
+from ..systems._ss import as_arrays, held_system
+from ..systems.blocks import ComplexFull
+from ..systems.closed_loop import max_real, stability_tol
+from ..systems.freqresp import freqresp
+from ..systems.lft import lft_arrays
+from ..systems.uncertain import UncertainPlant
+from ._dstep import fit_scalings, pointwise_scalings
+from ._scaled import check_problem, complexified, design_grid, scaled_plant
+from .result import IterationRecord, MusynResult, ReducedMusyn
+
+__all__ = ["musyn"]
+
+_PROGRESS = 2e-3    # an iteration makes progress when the certified peak drops by 0.2 %
+
+
+@dataclass
+class _Problem:
+    s: object          # normalized plant arrays (performance outputs divided by level)
+    st: object
+    nmeas: int
+    ncon: int
+    level: float
+
+
+def _positive(name, v, allow_none=False):
+    if v is None and allow_none:
+        return None
+    if isinstance(v, bool) or not isinstance(v, int | float | np.floating) or not (
+            np.isfinite(v) and v > 0):
+        raise ConfigError(name, v, "must be a positive finite number")
+    return float(v)
+
+
+def _problem(P, blocks, nmeas, ncon, level) -> _Problem:
+    level = _positive("level", level)
+    if isinstance(P, UncertainPlant):
+        if blocks is not None:
+            raise ConfigError("blocks", blocks, "musyn(up) takes the structure from the "
+                              "UncertainPlant (its blocks plus the performance block)")
+        blocks = [*P.blocks, ComplexFull(P.nw, P.nz)]
+        nmeas = P.ny if nmeas is None else nmeas
+        ncon = P.nu if ncon is None else ncon
+    elif blocks is None:
+        raise ConfigError("blocks", None, "give the block structure (uncertainty blocks, "
+                          "then the full complex performance block)")
+    s, st, nmeas, ncon = check_problem(P, blocks, nmeas, ncon)
+    C, D = s.C.copy(), s.D.copy()
+    perf = st.col_slices[-1]
+    C[perf] /= level
+    D[perf] /= level
+    return _Problem(as_arrays((s.A, s.B, C, D)), st, nmeas, ncon, level)
+
+
+def _options(max_iter, max_order, fit_tol, backoff, order, max_time):
+    for name, v, lo in (("max_iter", max_iter, 1), ("max_order", max_order, 0)):
+        if isinstance(v, bool) or not isinstance(v, int | np.integer) or not lo <= v <= 50:
+            raise ConfigError(name, v, f"must be an integer from {lo} to 50")
+    _positive("fit_tol", fit_tol)
+    _positive("max_time", max_time)
+    if _positive("backoff", backoff) < 1:
+        raise ConfigError("backoff", backoff, "must be >= 1 (1 = optimal K step)")
+    if order is not None and (isinstance(order, bool) or not isinstance(order, int | np.integer)
+                              or order < 0):
+        raise ConfigError("order", order, "must be a non-negative integer or None")
+
+
+def _k_step(Ps, pb: _Problem, backoff: float, t_end: float):
+    left = t_end - time.monotonic()
+    if left <= 0:
+        raise ConvergenceError("musyn: time limit reached before a K step; raise max_time")
+    r = hinfsyn(Ps, pb.nmeas, pb.ncon, rtol=1e-3, backoff=backoff, max_time=left)
+    return r, held_system(r, "K")
+
+
+def _closed(pb: _Problem, K):
+    k = as_arrays(K, "K")
+    return k, lft_arrays((pb.s.A, pb.s.B, pb.s.C, pb.s.D), (k.A, k.B, k.C, k.D),
+                         nu=pb.ncon, ny=pb.nmeas)
+
+
+def _analysis(N, pb: _Problem, grid, rtol, t_end):
+    w = np.union1d(np.r_[0.0, grid], design_grid(N.A, n_log=0, per_pole=5))
+    left = t_end - time.monotonic()
+    if left <= 0:
+        raise ConvergenceError("musyn: time limit reached before an analysis; raise max_time")
+    r = mu_response(N, pb.st, w, refine=False, lower=False, rtol=rtol, max_time=left)
+    return w, r, peak_lower(N, pb.st, r)
+
+
+def peak_lower(N, st, r) -> float:
+    """A verified lower bound on the peak: the lower-bound search at the upper bound's
+    peak frequency (a few starts; its perturbation is verified by :func:`mussv`)."""
+    g = freqresp((N.A, N.B, N.C, N.D), [r.peak_frequency])[:, :, 0]
+    b = solve(g, st, upper=False, lower=True, warm_start=r.peak_bounds, lower_budget=4,
+              max_time=10.0)
+    return min(b.lower, r.peak_upper)
+
+
+def _iterate(pb, grid, opts, t0, t_end):
+    """The D-K loop; (records, best (index, K, N, fits), stop reason)."""
+    max_iter, max_order, fit_tol, backoff, rtol = opts
+    Ps, fits = (pb.s.A, pb.s.B, pb.s.C, pb.s.D), None
+    records, best, stall, reason = [], None, 0, f"iteration count ({max_iter}) reached"
+    for it in range(max_iter):
+        ti = time.monotonic()
+        try:
+            hres, K = _k_step(Ps, pb, backoff, t_end)
+        except ConvergenceError:
+            raise
+        except SmartBeamError as e:
+            if it == 0:
+                raise
+            reason = f"K step failed on the scaled plant: {e}"
+            break
+        k, N = _closed(pb, K)
+        w, r, lo = _analysis(N, pb, grid, rtol, t_end)
+        records.append(IterationRecord(
+            it, r.peak_upper, lo, r.peak_frequency, hres.gamma, k.nstates,
+            tuple(f.order for f in fits) if fits else (),
+            tuple(f.error for f in fits) if fits else (), time.monotonic() - ti))
+        prev = np.inf if best is None else records[best[0]].mu_upper
+        stall = 0 if r.peak_upper < prev * (1 - _PROGRESS) else stall + 1
+        if r.peak_upper < prev:
+            best = (it, K, N, fits)
+        if stall >= 2:
+            reason = f"no progress in two iterations (certified peak not {_PROGRESS:.1%} lower)"
+            break
+        if it == max_iter - 1:
+            break
+        mu_c, d = pointwise_scalings(N, pb.st, w, rtol)
+        fits = fit_scalings(w, mu_c, d, max_order=max_order, tol=fit_tol)
+        Ps = scaled_plant(pb.s, pb.st, fits, pb.nmeas, pb.ncon)
+    return records, best, reason
+
+
+def _certified(N, st, rtol, t_end):
+    """(upper, lower, peak frequency) of the returned closed loop: the upper bound of
+    :func:`~smartbeam.mu_response` on its own pole-aware grid with golden-section refinement
+    at the peak, the lower bound from the perturbation search there."""
+    left = t_end - time.monotonic()
+    if left <= 0:
+        raise ConvergenceError("musyn: time limit reached before the final certification")
+    r = mu_response(N, st, None, lower=False, refine=True, rtol=rtol, max_time=left)
+    return r.peak_upper, peak_lower(N, st, r), r.peak_frequency, r
+
+
+def _reduced(pb, K, order, rtol, t_end):
+    red = reduce_controller(K, min(int(order), as_arrays(K).nstates))
+    Kr = held_system(red, "K")
+    _, Nr = _closed(pb, Kr)
+    if max_real(Nr.A) >= -stability_tol(Nr.A):
+        return ReducedMusyn(Kr, red.order, red.error_bound, False, np.inf, np.inf, np.nan)
+    up, lo, wpk, _ = _certified(Nr, pb.st, rtol, t_end)
+    return ReducedMusyn(Kr, red.order, red.error_bound, True, up, lo, wpk)
+
+
+@with_blas_threads
+def musyn(P, blocks=None, *, nmeas=None, ncon=None, level: float = 1.0, max_iter: int = 10,
+          max_order: int = 4, fit_tol: float = 0.01, backoff: float = 1.0, order=None,
+          omega=None, rtol: float = 1e-3, max_time: float = 600.0) -> MusynResult:
+    r"""Robust-performance controller by D-K iteration (MATLAB's ``musyn``).
+
+    Parameters
+    ----------
+    P : control.StateSpace, (A, B, C, D) or UncertainPlant
+        Inputs [w_Delta; w; u], outputs [z_Delta; z; y]. An :class:`~smartbeam.UncertainPlant`
+        brings its structure; the performance block is added on its w -> z channels.
+    blocks : block structure
+        Any form :func:`~smartbeam.mussv` takes: the uncertainty blocks first, the full
+        complex performance block (``nw x nz``) last. Not with an UncertainPlant.
+    nmeas, ncon : int
+        Numbers of measurements y and controls u (default: those of an UncertainPlant).
+    level : float
+        The performance outputs are divided by ``level``: a certified peak mu < 1 means
+        :math:`\|T_{zw}\|_\infty < ` ``level`` for every perturbation in the box.
+    max_iter : int
+        Number of K steps at most (the first is on the unscaled plant).
+    max_order, fit_tol : int, float
+        Order bound and weighted RMS log-magnitude tolerance of each scalar D fit.
+    backoff : float
+        Each K step designs at ``backoff`` times its optimal gamma.
+    order : int, optional
+        Also return the controller reduced to this order (balanced truncation,
+        :func:`~smartbeam.reduce`), its mu re-certified (``result.reduced``).
+    omega : array_like, optional
+        Design grid (rad/s); default: a log grid over the plant's poles plus points at its
+        lightly damped poles (and each closed loop's).
+    rtol : float
+        Relative accuracy of the mu bounds.
+    max_time : float
+        Wall-time limit (s); reaching it raises ConvergenceError (never a different result).
+
+    Returns
+    -------
+    MusynResult
+
+    Raises
+    ------
+    ConfigError
+        Structure not matching the plant, nmeas/ncon out of range, bad options.
+    AssumptionError
+        The plant violates the H-infinity synthesis assumptions (first K step).
+    ConvergenceError
+        Time limit reached.
+
+    Examples
+    --------
+    One full complex uncertainty block on a first-order plant:
+
+    >>> import numpy as np, smartbeam as sb
+    >>> A, B = [[-1.0]], [[1.0, 1.0, 1.0]]
+    >>> C, D = [[1.0], [1.0], [1.0]], [[0, 0, 0.5], [0, 0, 1.0], [0, 1.0, 0]]
+    >>> r = sb.musyn((A, B, C, D), [[1, 1], [1, 1]], nmeas=1, ncon=1, max_iter=3)
+    >>> bool(r.mu_lower <= r.mu_upper < 1.0), r.mu_upper == min(i.mu_upper for i in r.iterations)
+    (True, True)
+    """
+    t0 = time.monotonic()
+    _options(max_iter, max_order, fit_tol, backoff, order, max_time)
+    rtol = _positive("rtol", rtol)
+    pb = _problem(P, blocks, nmeas, ncon, level)
+    t_end = t0 + float(max_time)
+    grid = (design_grid(pb.s.A) if omega is None
+            else np.unique(np.asarray(omega, float).ravel()))
+    if grid.size == 0 or np.any(~np.isfinite(grid)) or np.any(grid <= 0):
+        raise ConfigError("omega", omega, "must be positive finite frequencies (rad/s)")
+    records, best, reason = _iterate(pb, grid, (max_iter, max_order, fit_tol, backoff, rtol),
+                                     t0, t_end)
+    it, K, N, fits = best
+    up, lo, wpk, sw = _certified(N, pb.st, rtol, t_end)
+    cplx = None
+    if pb.st.has_real:
+        cplx = float(mu_response(N, complexified(pb.st), sw.omega, refine=False,
+                                 lower=False, rtol=rtol,
+                                 max_time=max(t_end - time.monotonic(), 1.0)).peak_upper)
+    red = None if order is None else _reduced(pb, K, order, rtol, t_end)
+    return MusynResult(K=K, closed_loop=N, mu_upper=up, mu_lower=lo,
+                       peak_frequency=wpk, iterations=tuple(records),
+                       best_iteration=it, scalings=tuple(fits) if fits else (),
+                       structure=pb.st, level=pb.level, complex_mu_upper=cplx,
+                       stop_reason=reason, reduced=red, omega=grid,
+                       elapsed=time.monotonic() - t0)
