@@ -57,6 +57,13 @@ _EXPORTS: dict[str, str] = {
     "best_sensitivity": "smartbeam.synthesis.mixsyn",
     "ReducedController": "smartbeam.synthesis.reduce",
     "reduce": "smartbeam.synthesis.reduce",
+    # mu-synthesis and worst-case gain (issue #15)
+    "musyn": "smartbeam.design.musyn",
+    "MusynResult": "smartbeam.design.result",
+    "wcgain": "smartbeam.design.wcgain",
+    "WorstCaseGain": "smartbeam.design.wcgain",
+    "musynperf": "smartbeam.design.perf_margin",
+    "PerformanceMargin": "smartbeam.design.perf_margin",
     "SensitivityLimit": "smartbeam.synthesis.mixsyn",
     # robustness
     "RealRepeated": "smartbeam.systems.blocks",

@@ -1,1 +1,2 @@
-"""Robust designs that need both mu-analysis and H-infinity synthesis (mu-synthesis, worst-case gain)."""
+"""Robust designs that need both mu-analysis and H-infinity synthesis (mu-synthesis,
+worst-case gain, robust-performance margin)."""

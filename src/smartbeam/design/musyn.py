@@ -21,8 +21,8 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, SmartBeamError
-from ..robust.mu_response import mu_response
 from ..robust.mu import solve
+from ..robust.mu_response import mu_response
 from ..synthesis.hinf import hinfsyn
 from ..synthesis.reduce import reduce as reduce_controller
 from ..systems._ss import as_arrays, held_system
@@ -238,8 +238,10 @@ def musyn(P, blocks=None, *, nmeas=None, ncon=None, level: float = 1.0, max_iter
     >>> A, B = [[-1.0]], [[1.0, 1.0, 1.0]]
     >>> C, D = [[1.0], [1.0], [1.0]], [[0, 0, 0.5], [0, 0, 1.0], [0, 1.0, 0]]
     >>> r = sb.musyn((A, B, C, D), [[1, 1], [1, 1]], nmeas=1, ncon=1, max_iter=3)
-    >>> bool(r.mu_lower <= r.mu_upper < 1.0), r.mu_upper == min(i.mu_upper for i in r.iterations)
-    (True, True)
+    >>> bool(r.mu_lower <= r.mu_upper < 1.0)
+    True
+    >>> r.best_iteration == int(np.argmin([i.mu_upper for i in r.iterations]))
+    True
     """
     t0 = time.monotonic()
     _options(max_iter, max_order, fit_tol, backoff, order, max_time)
