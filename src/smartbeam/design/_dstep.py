@@ -51,3 +51,10 @@ def fit_scalings(omega, mu_up, d, *, max_order: int, tol: float) -> list[Scaling
         col = np.clip(col, med / _CLIP, med * _CLIP)
         fits.append(fit_magnitude(omega, col, wt, max_order=max_order, tol=tol))
     return fits
+
+
+def end_bounds(N, st: Structure, rtol: float):
+    """Certified bounds at 0 and at infinity: [(0.0, MuBounds), (inf, MuBounds)] (a grid of
+    positive frequencies misses both; mu often peaks at DC)."""
+    ends = [(0.0, freqresp((N.A, N.B, N.C, N.D), [0.0])[:, :, 0]), (np.inf, np.asarray(N.D))]
+    return [(w, solve(g, st, rtol=rtol, lower_budget=4, max_time=10.0)) for w, g in ends]

@@ -31,7 +31,7 @@ from ..systems.closed_loop import max_real, stability_tol
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import UncertainPlant
-from ._dstep import fit_scalings, pointwise_scalings
+from ._dstep import end_bounds, fit_scalings, pointwise_scalings
 from ._scaled import check_problem, complexified, design_grid, scaled_plant
 from .result import IterationRecord, MusynResult, ReducedMusyn
 
@@ -161,14 +161,20 @@ def _iterate(pb, grid, opts, t0, t_end):
 
 
 def _certified(N, st, rtol, t_end):
-    """(upper, lower, peak frequency) of the returned closed loop: the upper bound of
-    :func:`~smartbeam.mu_response` on its own pole-aware grid with golden-section refinement
-    at the peak, the lower bound from the perturbation search there."""
+    """(upper, lower, peak frequency, response) of the returned closed loop: the upper
+    bound of :func:`~smartbeam.mu_response` on its own pole-aware grid with golden-section
+    refinement at the peak, and at 0 and infinity; the lower bound from the perturbation
+    search at those points."""
     left = t_end - time.monotonic()
     if left <= 0:
         raise ConvergenceError("musyn: time limit reached before the final certification")
     r = mu_response(N, st, None, lower=False, refine=True, rtol=rtol, max_time=left)
-    return r.peak_upper, peak_lower(N, st, r), r.peak_frequency, r
+    up, lo, wpk = r.peak_upper, peak_lower(N, st, r), r.peak_frequency
+    for w, b in end_bounds(N, st, rtol):
+        lo = max(lo, b.lower)
+        if b.upper > up:
+            up, wpk = b.upper, w
+    return up, lo, wpk, r
 
 
 def _reduced(pb, K, order, rtol, t_end):

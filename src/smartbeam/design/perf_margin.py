@@ -15,6 +15,7 @@ from ..robust.mu_response import mu_response
 from ..systems._ss import as_arrays
 from ..systems.blocks import ComplexFull, as_structure
 from ..systems.closed_loop import require_stable
+from ._dstep import end_bounds
 from .musyn import peak_lower
 
 __all__ = ["PerformanceMargin", "musynperf"]
@@ -74,14 +75,10 @@ def musynperf(closed_loop, blocks, *, rtol: float = 1e-3,
     N = as_arrays(closed_loop, "closed_loop")
     require_stable(N.A, "loop")
     r = mu_response(N, st, None, lower=False, refine=True, rtol=rtol, max_time=max_time)
-    from ..robust.mu import solve
-    from ..systems.freqresp import freqresp
-
-    up, wpk = r.peak_upper, r.peak_frequency
-    b0 = solve(freqresp((N.A, N.B, N.C, N.D), [0.0])[:, :, 0], st, rtol=rtol)
-    lo = peak_lower(N, st, r)
-    if b0.upper > up:
-        up, wpk = b0.upper, 0.0
-    lo = max(lo, b0.lower)
+    up, lo, wpk = r.peak_upper, peak_lower(N, st, r), r.peak_frequency
+    for w, b in end_bounds(N, st, rtol):
+        lo = max(lo, b.lower)
+        if b.upper > up:
+            up, wpk = b.upper, w
     return PerformanceMargin(1.0 / up if up > 0 else np.inf, 1.0 / lo if lo > 0 else np.inf,
                              float(wpk), float(up), float(lo), time.monotonic() - t0)
