@@ -4,13 +4,13 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..errors import ConfigError
+from ..errors import AssumptionError, ConfigError
 from ..systems._ss import as_arrays
 from ..systems.blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure, as_structure
 from ._dfit import ScalingFit, diag_system, fit_system
 
-__all__ = ["check_problem", "complexified", "scaled_plant", "design_grid", "series",
-           "scalar_map"]
+__all__ = ["require_stable_strict", "check_problem", "complexified", "scaled_plant",
+           "design_grid", "series", "scalar_map"]
 
 
 def _count(value, name: str, most: int) -> int:
@@ -42,6 +42,16 @@ def check_problem(P, blocks, nmeas, ncon):
                           f"{m + nmeas} x {n + ncon}: outputs [z_Delta; z; y] = "
                           f"{m} + {nmeas}, inputs [w_Delta; w; u] = {n} + {ncon}")
     return s, st, nmeas, ncon
+
+
+def require_stable_strict(A: np.ndarray) -> None:
+    """AssumptionError unless every eigenvalue of A has a negative real part (no tolerance:
+    weights with poles at, e.g., -1e-6 rad/s are legitimate, as for mu_response)."""
+    if A.size and np.linalg.eigvals(A).real.max() >= 0:
+        raise AssumptionError("the controller does not stabilize the nominal loop (a "
+                              "closed-loop pole has real part >= 0): robustness is only "
+                              "defined around a stable nominal loop. Check the feedback "
+                              "sign (u = K y, positive feedback)")
 
 
 def complexified(st: Structure) -> Structure:

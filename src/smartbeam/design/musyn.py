@@ -123,10 +123,25 @@ def peak_lower(N, st, r) -> float:
     return min(b.lower, r.peak_upper)
 
 
+def _start_plant(pb: _Problem, start: float):
+    """The first K step's plant: the uncertainty channels (w_Delta in, z_Delta out) weighted
+    by ``start`` (1: the unscaled plant, MATLAB's D = I start; small: close to the nominal
+    design, with the uncertainty channels kept as a regularization)."""
+    m, n = pb.st.m_shape
+    nd_out = m - pb.st.blocks[-1].shape[1]
+    nd_in = n - pb.st.blocks[-1].shape[0]
+    B, C, D = pb.s.B.copy(), pb.s.C.copy(), pb.s.D.copy()
+    B[:, :nd_in] *= start
+    D[:, :nd_in] *= start
+    C[:nd_out] *= start
+    D[:nd_out] *= start
+    return (pb.s.A, B, C, D)
+
+
 def _iterate(pb, grid, opts, t0, t_end):
     """The D-K loop; (records, best (index, K, N, fits), stop reason)."""
-    max_iter, max_order, fit_tol, backoff, rtol = opts
-    Ps, fits = (pb.s.A, pb.s.B, pb.s.C, pb.s.D), None
+    max_iter, max_order, fit_tol, backoff, rtol, start = opts
+    Ps, fits = _start_plant(pb, start), None
     records, best, stall, reason = [], None, 0, f"iteration count ({max_iter}) reached"
     for it in range(max_iter):
         ti = time.monotonic()
@@ -190,7 +205,8 @@ def _reduced(pb, K, order, rtol, t_end):
 @with_blas_threads
 def musyn(P, blocks=None, *, nmeas=None, ncon=None, level: float = 1.0, max_iter: int = 10,
           max_order: int = 4, fit_tol: float = 0.01, backoff: float = 1.0, order=None,
-          omega=None, rtol: float = 1e-3, max_time: float = 600.0) -> MusynResult:
+          omega=None, start: float = 1.0, rtol: float = 1e-3,
+          max_time: float = 600.0) -> MusynResult:
     r"""Robust-performance controller by D-K iteration (MATLAB's ``musyn``).
 
     Parameters
@@ -218,6 +234,9 @@ def musyn(P, blocks=None, *, nmeas=None, ncon=None, level: float = 1.0, max_iter
     omega : array_like, optional
         Design grid (rad/s); default: a log grid over the plant's poles plus points at its
         lightly damped poles (and each closed loop's).
+    start : float
+        The first K step weights the uncertainty channels by ``start`` (1: the unscaled
+        plant, i.e. D = I; e.g. 0.01: close to the nominal H-infinity design).
     rtol : float
         Relative accuracy of the mu bounds.
     max_time : float
@@ -258,7 +277,8 @@ def musyn(P, blocks=None, *, nmeas=None, ncon=None, level: float = 1.0, max_iter
             else np.unique(np.asarray(omega, float).ravel()))
     if grid.size == 0 or np.any(~np.isfinite(grid)) or np.any(grid <= 0):
         raise ConfigError("omega", omega, "must be positive finite frequencies (rad/s)")
-    records, best, reason = _iterate(pb, grid, (max_iter, max_order, fit_tol, backoff, rtol),
+    records, best, reason = _iterate(pb, grid, (max_iter, max_order, fit_tol, backoff, rtol,
+                                                _positive("start", start)),
                                      t0, t_end)
     it, K, N, fits = best
     up, lo, wpk, sw = _certified(N, pb.st, rtol, t_end)

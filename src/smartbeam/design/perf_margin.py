@@ -14,8 +14,8 @@ from ..errors import ConfigError
 from ..robust.mu_response import mu_response
 from ..systems._ss import as_arrays
 from ..systems.blocks import ComplexFull, as_structure
-from ..systems.closed_loop import require_stable
 from ._dstep import end_bounds
+from ._scaled import require_stable_strict
 from .musyn import peak_lower
 
 __all__ = ["PerformanceMargin", "musynperf"]
@@ -73,7 +73,7 @@ def musynperf(closed_loop, blocks, *, rtol: float = 1e-3,
         raise ConfigError("blocks", st.to_matlab().tolist(), "the last block must be the "
                           "full complex performance block")
     N = as_arrays(closed_loop, "closed_loop")
-    require_stable(N.A, "loop")
+    require_stable_strict(N.A)
     r = mu_response(N, st, None, lower=False, refine=True, rtol=rtol, max_time=max_time)
     up, lo, wpk = r.peak_upper, peak_lower(N, st, r), r.peak_frequency
     for w, b in end_bounds(N, st, rtol):

@@ -34,11 +34,12 @@ from ..robust.mu import solve
 from ..robust.mu_response import mu_response
 from ..systems._ss import as_arrays, held_system
 from ..systems.blocks import ComplexFull, RealRepeated, Structure, as_structure
-from ..systems.closed_loop import controller_arrays, max_real, require_stable, stability_tol
+from ..systems.closed_loop import controller_arrays, max_real, stability_tol
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.norms import hinfnorm
 from ..systems.uncertain import CHANNELS, UncertainPlant
+from ._scaled import require_stable_strict
 
 __all__ = ["WorstCaseGain", "wcgain", "perturbed_gain"]
 
@@ -258,7 +259,7 @@ def wcgain(sys, K_or_blocks, *, rtol: float = 1e-3, tol: float = 1e-2,
                 np.isfinite(v) and v > 0):
             raise ConfigError(name, v, "must be a positive finite number")
     N, su, k = _setup(sys, K_or_blocks)
-    require_stable(N.A, "loop")
+    require_stable_strict(N.A)
     m, n = su.m_shape
     nz, nw = N.noutputs - m, N.ninputs - n
     st = Structure((*su.blocks, ComplexFull(nw, nz)))

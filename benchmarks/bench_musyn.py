@@ -1,0 +1,171 @@
+"""mu-synthesis benchmark (issue #15): the S&P distillation column against dkpy, and the
+paper beam's worst-case gains.
+
+Run:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_musyn.py [--dkpy PYTHON] [--big-box]
+
+1. Skogestad & Postlethwaite (2005) Table 8.1 (``smartbeam.design.examples.distillation``:
+   G = 1/(75s+1) [[87.8, -86.4], [108.2, -109.6]], diagonal complex input uncertainty
+   w_I = (s+0.2)/(0.5s+1), w_P = 0.5(10s+1)/(10s+1e-5), the integrator moved to -1e-6 rad/s
+   as dkpy does). sb.musyn (default options) against dkpy 0.1.9's documented example
+   (DkIterFixedOrder, 3 iterations, 4th-order D fits, 61 frequencies, SLICOT synthesis, LMI
+   bisection for mu) run in a subprocess with a timeout (``--dkpy``: the interpreter of a
+   venv with dkpy; "dnf"/"failed" is a result). dkpy's controller is re-analysed by
+   sb.musynperf, so both mu columns come from the same certified analysis.
+2. The paper beam (4 elements, study defaults: voltage_weight 1e-5, sensor_noise 1, H-inf
+   back-off 1.05, box +-10/30/10 %; ``--big-box`` adds +-20/50/30 %): sb.wcgain of the
+   study's H-infinity controller and of sb.musyn(up, level=L) controllers, as multiples of
+   gamma_opt (the nominal H-infinity optimum of the same w -> z channels; no controller can
+   go below 1 since the nominal plant is in the box). "gap closed" is
+   1 - (wc_mu - gamma_opt) / (wc_Hinf - gamma_opt), on the certified upper bounds.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
+
+import smartbeam as sb  # noqa: E402
+from smartbeam.design.examples import distillation  # noqa: E402
+from smartbeam.systems.lft import lft_arrays  # noqa: E402
+
+_PEER = """
+import sys, time, warnings, numpy as np
+warnings.filterwarnings("ignore")
+import dkpy
+eg = dkpy.example_skogestad2006_p325()
+dk = dkpy.DkIterFixedOrder(controller_synthesis=dkpy.HinfSynSlicot(),
+                           structured_singular_value=dkpy.SsvLmiBisection(),
+                           d_scale_fit=dkpy.DScaleFitSlicot(), n_iterations=3, fit_order=4)
+blocks = [dkpy.ComplexFullBlock(1, 1), dkpy.ComplexFullBlock(1, 1),
+          dkpy.ComplexFullBlock(2, 2)]
+t = time.perf_counter()
+K, N, mu, info, _ = dk.synthesize(eg["P"], eg["n_y"], eg["n_u"], np.logspace(-3, 3, 61),
+                                  blocks)
+el = time.perf_counter() - t
+np.savez(sys.argv[1], A=K.A, B=K.B, C=K.C, D=K.D, mu=mu, elapsed=el,
+         mus=np.array([float(np.max(i.mu_omega)) for i in info]))
+"""
+
+
+def _dkpy(python: str, timeout: float):
+    with tempfile.TemporaryDirectory(prefix="musyn_bench_") as d:
+        out = os.path.join(d, "k.npz")
+        script = os.path.join(d, "peer.py")
+        with open(script, "w") as f:
+            f.write(_PEER)
+        try:
+            p = subprocess.run([python, script, out], capture_output=True, text=True,
+                               timeout=timeout)
+        except subprocess.TimeoutExpired:
+            return f"dnf (> {timeout:.0f} s)"
+        except OSError as e:
+            return f"failed ({e})"
+        if p.returncode != 0 or not os.path.exists(out):
+            last = (p.stderr.strip().splitlines() or ["?"])[-1]
+            return f"failed: {last[:120]}"
+        z = np.load(out)
+        return {k: z[k] for k in z.files}
+
+
+def distillation_rows(python: str | None, timeout: float):
+    P, blocks, ny, nu = distillation()
+    t = time.perf_counter()
+    r = sb.musyn(P, blocks, nmeas=ny, ncon=nu)
+    ours = time.perf_counter() - t
+    print("S&P Table 8.1 distillation, sb.musyn per iteration (certified, unscaled loop):")
+    for i in r.iterations:
+        print(f"  it {i.index}: mu [{i.mu_lower:.4f}, {i.mu_upper:.4f}]  K-step gamma "
+              f"{i.gamma:.4f}  D orders {list(i.fit_orders)}  {i.elapsed:.2f} s")
+    print(f"  final (full certified sweep): mu in [{r.mu_lower:.4f}, {r.mu_upper:.4f}], "
+          f"controller order {r.iterations[r.best_iteration].controller_order}, "
+          f"stop: {r.stop_reason}")
+    rows = [("sb.musyn", f"{r.mu_upper:.4f}", f"{r.mu_lower:.4f}",
+             str(r.iterations[r.best_iteration].controller_order), f"{ours:.1f}")]
+    if python:
+        peer = _dkpy(python, timeout)
+        if isinstance(peer, str):
+            rows.append(("dkpy 0.1.9", peer, "", "", ""))
+        else:
+            K = (peer["A"], peer["B"], peer["C"], peer["D"])
+            N = lft_arrays(P, K, nu=nu, ny=ny)
+            m = sb.musynperf(N, blocks)
+            band = sb.mu_response(N, blocks, np.logspace(-3, 3, 400))
+            print(f"  dkpy per iteration (its own LMI mu on its 61 points): "
+                  f"{np.round(peer['mus'], 4).tolist()}, final {float(peer['mu']):.4f}")
+            print(f"  dkpy's controller re-analysed by smartbeam: whole axis mu in "
+                  f"[{m.mu_lower:.4f}, {m.mu_upper:.4f}] at {m.critical_frequency:.3g} rad/s; "
+                  f"on its band 1e-3..1e3 rad/s (400 points) {band.peak_upper:.4f}")
+            rows.append(("dkpy 0.1.9", f"{m.mu_upper:.4f}", f"{m.mu_lower:.4f}",
+                         str(peer["A"].shape[0]), f"{float(peer['elapsed']):.1f}"))
+            rows.append(("  on 1e-3..1e3", f"{band.peak_upper:.4f}", "", "", ""))
+    print(f"\n  {'design':12s} {'mu upper':>9s} {'mu lower':>9s} {'order':>6s} {'time s':>7s}")
+    for row in rows:
+        print(f"  {row[0]:12s} {row[1]:>9s} {row[2]:>9s} {row[3]:>6s} {row[4]:>7s}")
+
+
+def _beam(box):
+    from smartbeam.beam.assembly import assemble
+    from smartbeam.study.spec import paper_study
+    from smartbeam.systems.plant import plant as make_plant
+    from smartbeam.systems.uncertain import ParametricUncertainty, uncertain_plant
+
+    st = paper_study()
+    model = assemble(st.beam)
+    w = st.weights
+    kw = dict(voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
+    P = make_plant(model, **kw)
+    up = uncertain_plant(model, ParametricUncertainty(*box), **kw)
+    h = sb.hinfsyn(P.sys, nmeas=P.ny, ncon=P.nu, rtol=st.hinf.rtol, backoff=st.hinf.backoff)
+    return up, h
+
+
+def beam_rows(box, levels):
+    up, h = _beam(box)
+    g0 = h.gamma_opt
+    t = time.perf_counter()
+    wh = sb.wcgain(up, h.K)
+    th = time.perf_counter() - t
+    pct = "/".join(f"{100 * x:g}" for x in box)
+    print(f"\nPaper beam, box +-{pct} % (mass/damping/stiffness), gamma_opt = {g0:.6g}")
+    print(f"  {'controller':22s} {'wc lower':>9s} {'wc upper':>9s} {'gap closed':>10s} "
+          f"{'order':>6s} {'design s':>9s} {'wcgain s':>9s}")
+    print(f"  {'Hinf (backoff 1.05)':22s} {wh.lower / g0:9.4f} {wh.upper / g0:9.4f} "
+          f"{'':>10s} {h.X.shape[0]:6d} {'':>9s} {th:9.1f}")
+    for L in levels:
+        t = time.perf_counter()
+        r = sb.musyn(up, level=L * g0, max_iter=8)
+        td = time.perf_counter() - t
+        t = time.perf_counter()
+        wm = sb.wcgain(up, r.K)
+        tw = time.perf_counter() - t
+        closed = 1 - (wm.upper - g0) / (wh.upper - g0)
+        order = r.iterations[r.best_iteration].controller_order
+        print(f"  {f'musyn level {L:g} g_opt':22s} {wm.lower / g0:9.4f} {wm.upper / g0:9.4f} "
+              f"{closed:10.2f} {order:6d} {td:9.1f} {tw:9.1f}   (mu {r.mu_upper:.4f}, "
+              f"real-as-complex {r.complex_mu_upper:.4f})")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--dkpy", default="/work/venv-dkpy/bin/python",
+                    help="python of a venv with dkpy ('' to skip)")
+    ap.add_argument("--timeout", type=float, default=300.0)
+    ap.add_argument("--big-box", action="store_true")
+    ap.add_argument("--levels", type=float, nargs="*", default=[1.05, 1.1])
+    a = ap.parse_args()
+    distillation_rows(a.dkpy or None, a.timeout)
+    beam_rows((0.1, 0.3, 0.1), a.levels)
+    if a.big_box:
+        beam_rows((0.2, 0.5, 0.3), a.levels)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
