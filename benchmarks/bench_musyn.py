@@ -75,6 +75,18 @@ def _dkpy(python: str, timeout: float):
         return {k: z[k] for k in z.files}
 
 
+def _dense_mu(N, blocks):
+    """Peak mu upper bound of a closed loop by a dense LU solve per frequency (no
+    factorization shared across frequencies): (whole grid, 1e-3..1e3 band, peak frequency)."""
+    w = np.r_[0.0, np.logspace(-7, 3, 500)]
+    n = N.A.shape[0]
+    ups = np.array([sb.mussv(N.C @ np.linalg.solve(1j * x * np.eye(n) - N.A, N.B) + N.D,
+                             blocks, lower=False).upper for x in w])
+    band = (w >= 1e-3) & (w <= 1e3)
+    i = int(np.argmax(ups))
+    return float(ups[i]), float(ups[band].max()), float(w[i])
+
+
 def distillation_rows(python: str | None, timeout: float):
     P, blocks, ny, nu = distillation()
     t = time.perf_counter()
@@ -96,16 +108,16 @@ def distillation_rows(python: str | None, timeout: float):
         else:
             K = (peer["A"], peer["B"], peer["C"], peer["D"])
             N = lft_arrays(P, K, nu=nu, ny=ny)
-            m = sb.musynperf(N, blocks)
-            band = sb.mu_response(N, blocks, np.logspace(-3, 3, 400))
+            whole, band, wpk = _dense_mu(N, blocks)
             print(f"  dkpy per iteration (its own LMI mu on its 61 points): "
                   f"{np.round(peer['mus'], 4).tolist()}, final {float(peer['mu']):.4f}")
-            print(f"  dkpy's controller re-analysed by smartbeam: whole axis mu in "
-                  f"[{m.mu_lower:.4f}, {m.mu_upper:.4f}] at {m.critical_frequency:.3g} rad/s; "
-                  f"on its band 1e-3..1e3 rad/s (400 points) {band.peak_upper:.4f}")
-            rows.append(("dkpy 0.1.9", f"{m.mu_upper:.4f}", f"{m.mu_lower:.4f}",
-                         str(peer["A"].shape[0]), f"{float(peer['elapsed']):.1f}"))
-            rows.append(("  on 1e-3..1e3", f"{band.peak_upper:.4f}", "", "", ""))
+            print(f"  dkpy's controller re-analysed (dense LU solves: its state matrix has "
+                  f"condition ~1e17, too ill-conditioned for sb.freqresp): mu upper "
+                  f"{whole:.4f} on 0 and 1e-7..1e3 rad/s (peak at {wpk:.3g} rad/s), "
+                  f"{band:.4f} on its band 1e-3..1e3")
+            rows.append(("dkpy 0.1.9", f"{whole:.4f}", "", str(peer["A"].shape[0]),
+                         f"{float(peer['elapsed']):.1f}"))
+            rows.append(("  on 1e-3..1e3", f"{band:.4f}", "", "", ""))
     print(f"\n  {'design':12s} {'mu upper':>9s} {'mu lower':>9s} {'order':>6s} {'time s':>7s}")
     for row in rows:
         print(f"  {row[0]:12s} {row[1]:>9s} {row[2]:>9s} {row[3]:>6s} {row[4]:>7s}")
@@ -127,7 +139,21 @@ def _beam(box):
     return up, h
 
 
-def beam_rows(box, levels):
+def _vertex_floor(up):
+    """max over the box's vertices of the vertex plant's own H-infinity optimum: a lower
+    bound on every controller's worst-case gain."""
+    import itertools
+
+    best, at = 0.0, None
+    for d in itertools.product((-1.0, 1.0), repeat=3):
+        gp = up.at(*d)
+        g = sb.hinfsyn(gp.sys, nmeas=gp.ny, ncon=gp.nu, rtol=1e-4).gamma_bracket[0]
+        if g > best:
+            best, at = g, d
+    return best, at
+
+
+def beam_rows(box, levels, order):
     up, h = _beam(box)
     g0 = h.gamma_opt
     t = time.perf_counter()
@@ -135,13 +161,18 @@ def beam_rows(box, levels):
     th = time.perf_counter() - t
     pct = "/".join(f"{100 * x:g}" for x in box)
     print(f"\nPaper beam, box +-{pct} % (mass/damping/stiffness), gamma_opt = {g0:.6g}")
+    floor, at = _vertex_floor(up)
+    print(f"  floor: no controller's worst-case gain is below {floor / g0:.4f} gamma_opt "
+          f"(the H-inf optimum of the vertex plant delta = {at}, its own best controller)")
+    print(f"  best possible 'gap closed' against the Hinf row: "
+          f"{1 - (floor - g0) / (wh.upper - g0):.2f}")
     print(f"  {'controller':22s} {'wc lower':>9s} {'wc upper':>9s} {'gap closed':>10s} "
           f"{'order':>6s} {'design s':>9s} {'wcgain s':>9s}")
     print(f"  {'Hinf (backoff 1.05)':22s} {wh.lower / g0:9.4f} {wh.upper / g0:9.4f} "
           f"{'':>10s} {h.X.shape[0]:6d} {'':>9s} {th:9.1f}")
     for L in levels:
         t = time.perf_counter()
-        r = sb.musyn(up, level=L * g0, max_iter=8)
+        r = sb.musyn(up, level=L * g0, max_iter=8, order=order)
         td = time.perf_counter() - t
         t = time.perf_counter()
         wm = sb.wcgain(up, r.K)
@@ -151,6 +182,13 @@ def beam_rows(box, levels):
         print(f"  {f'musyn level {L:g} g_opt':22s} {wm.lower / g0:9.4f} {wm.upper / g0:9.4f} "
               f"{closed:10.2f} {order:6d} {td:9.1f} {tw:9.1f}   (mu {r.mu_upper:.4f}, "
               f"real-as-complex {r.complex_mu_upper:.4f})")
+        if r.reduced is not None and r.reduced.stable:
+            wr = sb.wcgain(up, r.reduced.K)
+            print(f"  {f'  reduced to {r.reduced.order}':22s} {wr.lower / g0:9.4f} "
+                  f"{wr.upper / g0:9.4f} {1 - (wr.upper - g0) / (wh.upper - g0):10.2f} "
+                  f"{r.reduced.order:6d}   (mu {r.reduced.mu_upper:.4f}, re-certified)")
+        elif r.reduced is not None:
+            print(f"  reduced to {r.reduced.order}: does not stabilize the nominal plant")
 
 
 def main():
@@ -159,12 +197,13 @@ def main():
                     help="python of a venv with dkpy ('' to skip)")
     ap.add_argument("--timeout", type=float, default=300.0)
     ap.add_argument("--big-box", action="store_true")
-    ap.add_argument("--levels", type=float, nargs="*", default=[1.05, 1.1])
+    ap.add_argument("--levels", type=float, nargs="*", default=[1.05, 1.2])
+    ap.add_argument("--order", type=int, default=40, help="reduced musyn controller order")
     a = ap.parse_args()
     distillation_rows(a.dkpy or None, a.timeout)
-    beam_rows((0.1, 0.3, 0.1), a.levels)
+    beam_rows((0.1, 0.3, 0.1), a.levels, a.order)
     if a.big_box:
-        beam_rows((0.2, 0.5, 0.3), a.levels)
+        beam_rows((0.2, 0.5, 0.3), a.levels, a.order)
 
 
 if __name__ == "__main__":

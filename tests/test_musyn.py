@@ -76,6 +76,7 @@ def test_result_is_certified_independently_on_a_dense_grid():
     assert lo <= r.mu_upper * (1 + 1e-9)
     assert r.mu_lower <= ups.max() * (1 + 1e-9)
     assert r.mu_upper == pytest.approx(ups.max(), rel=2e-3)
+    assert r.response_error < 1e-8
     # best controller kept, iteration log honest
     assert r.best_iteration == int(np.argmin([i.mu_upper for i in r.iterations]))
     assert all(i.mu_lower <= i.mu_upper * (1 + 1e-9) for i in r.iterations)

@@ -58,3 +58,19 @@ def end_bounds(N, st: Structure, rtol: float):
     positive frequencies misses both; mu often peaks at DC)."""
     ends = [(0.0, freqresp((N.A, N.B, N.C, N.D), [0.0])[:, :, 0]), (np.inf, np.asarray(N.D))]
     return [(w, solve(g, st, rtol=rtol, lower_budget=4, max_time=10.0)) for w, g in ends]
+
+
+def response_error(N, omega) -> float:
+    r"""Largest relative error of :func:`~smartbeam.freqresp` against a dense LU solve of
+    :math:`(j\omega I - A) X = B` at ``omega`` (the mu bounds are only as good as the
+    response they are computed from; a badly conditioned state matrix can spoil it)."""
+    w = np.asarray(omega, float)
+    w = w[np.isfinite(w)]
+    G = freqresp((N.A, N.B, N.C, N.D), w)
+    n = N.A.shape[0]
+    err = 0.0
+    for k, x in enumerate(w):
+        ref = N.C @ np.linalg.solve(1j * x * np.eye(n) - N.A, N.B) + N.D
+        scale = max(float(np.abs(ref).max()), 1e-300)
+        err = max(err, float(np.abs(G[:, :, k] - ref).max()) / scale)
+    return err

@@ -31,7 +31,7 @@ from ..systems.closed_loop import max_real, stability_tol
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import UncertainPlant
-from ._dstep import end_bounds, fit_scalings, pointwise_scalings
+from ._dstep import end_bounds, fit_scalings, pointwise_scalings, response_error
 from ._scaled import check_problem, complexified, design_grid, scaled_plant
 from .result import IterationRecord, MusynResult, ReducedMusyn
 
@@ -111,14 +111,14 @@ def _analysis(N, pb: _Problem, grid, rtol, t_end):
     if left <= 0:
         raise ConvergenceError("musyn: time limit reached before an analysis; raise max_time")
     r = mu_response(N, pb.st, w, refine=False, lower=False, rtol=rtol, max_time=left)
-    return w, r, peak_lower(N, pb.st, r)
+    return w, r, peak_lower(N, pb.st, r, budget=1)
 
 
-def peak_lower(N, st, r) -> float:
+def peak_lower(N, st, r, budget: int = 4) -> float:
     """A verified lower bound on the peak: the lower-bound search at the upper bound's
     peak frequency (a few starts; its perturbation is verified by :func:`mussv`)."""
     g = freqresp((N.A, N.B, N.C, N.D), [r.peak_frequency])[:, :, 0]
-    b = solve(g, st, upper=False, lower=True, warm_start=r.peak_bounds, lower_budget=4,
+    b = solve(g, st, upper=False, lower=True, warm_start=r.peak_bounds, lower_budget=budget,
               max_time=10.0)
     return min(b.lower, r.peak_upper)
 
@@ -282,6 +282,8 @@ def musyn(P, blocks=None, *, nmeas=None, ncon=None, level: float = 1.0, max_iter
                                      t0, t_end)
     it, K, N, fits = best
     up, lo, wpk, sw = _certified(N, pb.st, rtol, t_end)
+    check = np.r_[wpk, sw.omega[:: max(sw.omega.size // 24, 1)]]
+    resp_err = response_error(N, check)
     cplx = None
     if pb.st.has_real:
         cplx = float(mu_response(N, complexified(pb.st), sw.omega, refine=False,
@@ -292,5 +294,5 @@ def musyn(P, blocks=None, *, nmeas=None, ncon=None, level: float = 1.0, max_iter
                        peak_frequency=wpk, iterations=tuple(records),
                        best_iteration=it, scalings=tuple(fits) if fits else (),
                        structure=pb.st, level=pb.level, complex_mu_upper=cplx,
-                       stop_reason=reason, reduced=red, omega=grid,
+                       stop_reason=reason, reduced=red, omega=grid, response_error=resp_err,
                        elapsed=time.monotonic() - t0)

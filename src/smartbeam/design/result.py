@@ -96,6 +96,10 @@ class MusynResult(SummaryRepr, Frozen):
     reduced : ReducedMusyn or None
     omega : ndarray
         The design grid (rad/s).
+    response_error : float
+        Largest relative error of the frequency response behind ``mu_upper`` against dense
+        LU solves, at the peak and 25 frequencies of the final sweep (the check of the
+        response the bounds are computed from; above 1e-6 the summary flags it).
     elapsed : float
     """
 
@@ -113,6 +117,7 @@ class MusynResult(SummaryRepr, Frozen):
     stop_reason: str
     reduced: ReducedMusyn | None
     omega: np.ndarray
+    response_error: float
     elapsed: float
 
     @property
@@ -138,5 +143,8 @@ class MusynResult(SummaryRepr, Frozen):
             s.row("reduced", f"order {r.order}, stable {r.stable}, mu in "
                   f"[{num(r.mu_lower)}, {num(r.mu_upper)}]")
         s.row("stop_reason", self.stop_reason)
+        if self.response_error > 1e-6:
+            s.row("WARNING", f"frequency response error {num(self.response_error)} > 1e-6: "
+                  "the mu bounds may be inaccurate")
         s.row("elapsed", f"{self.elapsed:.3g} s")
         return s
