@@ -140,3 +140,18 @@ def test_distillation_reaches_the_textbook_mu():
     assert r.mu_upper < 1.036          # dkpy's final value
     assert r.mu_lower <= r.mu_upper
     assert r.iterations[0].mu_upper > 1.15      # the unscaled H-infinity start
+
+
+@pytest.mark.slow
+def test_beam_musyn_is_recertified_and_not_worse_than_hinf():
+    model = sb.assemble(sb.paper_beam(n_elements=4))
+    kw = dict(voltage_weight=1e-5, sensor_noise=1.0)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(0.1, 0.3, 0.1), **kw)
+    h = sb.hinfsyn(sb.plant(model, **kw), backoff=1.05)
+    r = sb.musyn(up, level=1.2 * h.gamma_opt, max_iter=6, order=40)
+    assert r.mu_lower <= r.mu_upper < 1.0         # robust performance at 1.2 gamma_opt
+    assert r.complex_mu_upper >= r.mu_upper * (1 - 1e-3)
+    assert r.reduced.stable and r.reduced.order == 40
+    g_mu, g_h = sb.wcgain(up, r.K), sb.wcgain(up, h.K)
+    assert h.gamma_opt <= g_mu.lower <= g_mu.upper < 1.2 * h.gamma_opt
+    assert g_mu.upper < g_h.upper

@@ -131,10 +131,13 @@ class MusynResult(SummaryRepr, Frozen):
                     f"(level {num(self.level)})")
         s.row("K", system_text(peek_system(self, "K")))
         s.row("structure", structure_text(self.structure))
-        for r in self.iterations[:8]:
+        its = self.iterations
+        shown = its if len(its) <= 8 else (*its[:4], *its[-4:])
+        for r in shown:
+            top = max(r.fit_orders) if r.fit_orders else 0
             s.row(f"iteration {r.index}", f"mu [{num(r.mu_lower)}, {num(r.mu_upper)}], "
-                  f"gamma {num(r.gamma)}, order {r.controller_order}, fits "
-                  f"{list(r.fit_orders)[:6]}, {r.elapsed:.3g} s")
+                  f"gamma {num(r.gamma)}, K order {r.controller_order}, D order <= {top}, "
+                  f"{r.elapsed:.2g} s")
         s.row("best_iteration", str(self.best_iteration))
         if self.complex_mu_upper is not None:
             s.row("complex mu", f"{num(self.complex_mu_upper)} (real blocks as complex)")
