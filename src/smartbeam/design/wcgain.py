@@ -62,6 +62,10 @@ class WorstCaseGain(SummaryRepr, Frozen):
         ``||T_zw||_inf`` of the nominal loop (the nominal is in the box: ``lower >= nominal``).
     levels : tuple of (float, bool)
         The bisection: each level tried and whether it was certified.
+    converged : bool
+        The bisection ended with ``upper <= (1 + tol)`` times the largest uncertified level
+        (or the lower bound). False: stopped by its level count or ``max_time`` — ``upper``
+        is still certified, only looser (a flagged result).
     elapsed : float
     """
 
@@ -71,6 +75,7 @@ class WorstCaseGain(SummaryRepr, Frozen):
     critical_frequency: float
     nominal: float
     levels: tuple
+    converged: bool
     elapsed: float
 
     def _summary(self) -> Summary:
@@ -80,7 +85,8 @@ class WorstCaseGain(SummaryRepr, Frozen):
         s.row("delta", ", ".join(f"{k} {num(v)}" for k, v in d.items())
               if hasattr(d, "items") else f"array{np.shape(d)}")
         s.row("critical_frequency", f"{num(self.critical_frequency)} rad/s")
-        s.row("levels", f"{len(self.levels)} tried")
+        s.row("levels", f"{len(self.levels)} tried" + (
+            "" if self.converged else "; NOT converged (stopped by count or max_time)"))
         s.row("elapsed", f"{self.elapsed:.3g} s")
         return s
 
@@ -269,7 +275,7 @@ def wcgain(sys, K_or_blocks, *, rtol: float = 1e-3, tol: float = 1e-2,
         best = max(((*_gain(sys, k, d), d) for d in _vertices(sys.channels)),
                    key=lambda t: t[0])
         if not np.isfinite(best[0]):
-            return WorstCaseGain(np.inf, np.inf, best[2], np.nan, float(nom), (),
+            return WorstCaseGain(np.inf, np.inf, best[2], np.nan, float(nom), (), True,
                                  time.monotonic() - t0)
         best = _refine_delta(sys, k, best, iters=8)
     else:
@@ -282,8 +288,10 @@ def wcgain(sys, K_or_blocks, *, rtol: float = 1e-3, tol: float = 1e-2,
         lower = perturbed_gain(sys, k, best[2], best[1])
     else:
         lower = best[0]
+    done = bool(np.isfinite(upper) and upper <= max(
+        [best[0], *(b for b, ok in levels if not ok)]) * (1 + tol) * (1 + 1e-12))
     return WorstCaseGain(float(lower), float(max(upper, lower)), best[2], float(best[1]),
-                         float(nom), tuple(levels), time.monotonic() - t0)
+                         float(nom), tuple(levels), done, time.monotonic() - t0)
 
 
 def _candidate(sys, k, N, su, n, m, dm, wc, best):
