@@ -178,9 +178,9 @@ def beam_rows(box, levels, order):
         wm = sb.wcgain(up, r.K)
         tw = time.perf_counter() - t
         closed = 1 - (wm.upper - g0) / (wh.upper - g0)
-        order = r.iterations[r.best_iteration].controller_order
+        n_k = r.iterations[r.best_iteration].controller_order
         print(f"  {f'musyn level {L:g} g_opt':22s} {wm.lower / g0:9.4f} {wm.upper / g0:9.4f} "
-              f"{closed:10.2f} {order:6d} {td:9.1f} {tw:9.1f}   (mu {r.mu_upper:.4f}, "
+              f"{closed:10.2f} {n_k:6d} {td:9.1f} {tw:9.1f}   (mu {r.mu_upper:.4f}, "
               f"real-as-complex {r.complex_mu_upper:.4f})")
         if r.reduced is not None and r.reduced.stable:
             wr = sb.wcgain(up, r.reduced.K)
