@@ -26,7 +26,7 @@ def beam_case():
 def test_beam_bounds_and_rebuilt_perturbation(beam_case):
     up, h = beam_case
     g = sb.wcgain(up, h.K)
-    assert g.lower <= g.upper and g.converged
+    assert g.lower <= g.upper and g.converged and g.response_error < 1e-8
     nominal = sb.hinfnorm(sb.lft(up.at(), h.K))[0]
     assert g.nominal == pytest.approx(nominal, rel=1e-6)
     assert g.lower >= nominal * (1 - 1e-6)          # the nominal plant is in the box

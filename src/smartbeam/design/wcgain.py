@@ -39,6 +39,7 @@ from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.norms import hinfnorm
 from ..systems.uncertain import CHANNELS, UncertainPlant
+from ._dstep import response_error
 from ._scaled import require_stable_strict
 
 __all__ = ["WorstCaseGain", "wcgain", "perturbed_gain"]
@@ -62,6 +63,10 @@ class WorstCaseGain(SummaryRepr, Frozen):
         ``||T_zw||_inf`` of the nominal loop (the nominal is in the box: ``lower >= nominal``).
     levels : tuple of (float, bool)
         The bisection: each level tried and whether it was certified.
+    response_error : float
+        Largest relative error of the nominal closed loop's frequency response (as the mu
+        bounds read it) against dense LU solves at the worst frequencies of the bisection
+        and ``critical_frequency``.
     converged : bool
         The bisection ended with ``upper <= (1 + tol)`` times the largest uncertified level
         (or the lower bound). False: stopped by its level count or ``max_time`` — ``upper``
@@ -75,6 +80,7 @@ class WorstCaseGain(SummaryRepr, Frozen):
     critical_frequency: float
     nominal: float
     levels: tuple
+    response_error: float
     converged: bool
     elapsed: float
 
@@ -85,6 +91,8 @@ class WorstCaseGain(SummaryRepr, Frozen):
         s.row("delta", ", ".join(f"{k} {num(v)}" for k, v in d.items())
               if hasattr(d, "items") else f"array{np.shape(d)}")
         s.row("critical_frequency", f"{num(self.critical_frequency)} rad/s")
+        if self.response_error > 1e-6:
+            s.row("WARNING", f"frequency response error {num(self.response_error)} > 1e-6")
         s.row("levels", f"{len(self.levels)} tried" + (
             "" if self.converged else "; NOT converged (stopped by count or max_time)"))
         s.row("elapsed", f"{self.elapsed:.3g} s")
@@ -275,8 +283,8 @@ def wcgain(sys, K_or_blocks, *, rtol: float = 1e-3, tol: float = 1e-2,
         best = max(((*_gain(sys, k, d), d) for d in _vertices(sys.channels)),
                    key=lambda t: t[0])
         if not np.isfinite(best[0]):
-            return WorstCaseGain(np.inf, np.inf, best[2], np.nan, float(nom), (), True,
-                                 time.monotonic() - t0)
+            return WorstCaseGain(np.inf, np.inf, best[2], np.nan, float(nom), (), 0.0,
+                                 True, time.monotonic() - t0)
         best = _refine_delta(sys, k, best, iters=8)
     else:
         best = (float(nom), float(wn), np.zeros(su.delta_shape, dtype=complex))
@@ -290,8 +298,10 @@ def wcgain(sys, K_or_blocks, *, rtol: float = 1e-3, tol: float = 1e-2,
         lower = best[0]
     done = bool(np.isfinite(upper) and upper <= max(
         [best[0], *(b for b, ok in levels if not ok)]) * (1 + tol) * (1 + 1e-12))
+    checks = [x for x in (wn, best[1], wc) if np.isfinite(x)]
+    err = response_error(N, np.r_[0.0, checks])
     return WorstCaseGain(float(lower), float(max(upper, lower)), best[2], float(best[1]),
-                         float(nom), tuple(levels), done, time.monotonic() - t0)
+                         float(nom), tuple(levels), err, done, time.monotonic() - t0)
 
 
 def _candidate(sys, k, N, su, n, m, dm, wc, best):
