@@ -174,8 +174,8 @@ def test_report_has_summary_first_every_section_and_only_embedded_images(result)
     page = render_html(result, result.summary(), figs)
     ids = re.findall(r'<section id="(\w+)"', page)
     assert ids[0] == "summary"
-    assert ids == ["summary", "model", "h2", "hinf", "ks", "robustness", "performance", "time",
-                   "spillover", "paper", "claims", "assumptions", "closing"]
+    assert ids == ["summary", "model", "h2", "hinf", "ks", "mu", "robustness", "performance",
+                   "time", "spillover", "paper", "claims", "assumptions", "closing"]
     srcs = re.findall(r'<img[^>]* src="([^"]+)"', page)
     assert len(srcs) == len(figs) > 0
     assert all(s.startswith("data:image/png;base64,") for s in srcs)

@@ -1,5 +1,5 @@
 """TOML study files: the beam file's tables plus ``[uncertainty]``, ``[weights]``, ``[h2]``,
-``[hinf]``, ``[ks]``, ``[dvf]``, ``[loads.<name>]`` and ``[analysis]``.
+``[hinf]``, ``[ks]``, ``[musyn]``, ``[dvf]``, ``[loads.<name>]`` and ``[analysis]``.
 
 Every table or key left out takes the paper study's value; ``[loads]`` given in the file
 replace the default four load cases (a load table needs ``kind`` plus that load's fields).
@@ -19,6 +19,7 @@ from ..study.spec import (
     HinfDesign,
     KsDesign,
     LoadCase,
+    MusynDesign,
     Study,
     Uncertainty,
     Weights,
@@ -65,6 +66,8 @@ class StudyFile(BeamFile):
                  rtol=float | None, setup=str | None) = None
     ks: _table(KsDesign, enabled=bool | None, effort=float | None, backoff=float | None,
                rtol=float | None) = None
+    musyn: _table(MusynDesign, enabled=bool | None, level=float | None, max_iter=int | None,
+                  order=int | None, max_time=float | None) = None
     dvf: _table(DVFDesign, enabled=bool | None, gain=float | None) = None
     analysis: _table(Analysis, band_rad_s=list[float] | None, truth_elements=int | None,
                      t_end=float | None, dt=float | None, voltage_limit=float | None,
@@ -135,6 +138,7 @@ def study_from_dict(data: dict) -> Study:
         "h2": H2Design(**_set(f.h2)),
         "hinf": HinfDesign(**_set(f.hinf)),
         "ks": KsDesign(**_set(f.ks)),
+        "musyn": MusynDesign(**_set(f.musyn)),
         "dvf": DVFDesign(**_set(f.dvf)),
         "analysis": Analysis(**_set(f.analysis)),
     }
@@ -156,7 +160,7 @@ def study_to_dict(study: Study) -> dict:
     """The TOML tables of ``study`` (inverse of :func:`study_from_dict`)."""
     out = beam_to_dict(study.beam)
     patches = out.pop("patches")
-    for name in ("uncertainty", "weights", "h2", "hinf", "ks", "dvf", "analysis"):
+    for name in ("uncertainty", "weights", "h2", "hinf", "ks", "musyn", "dvf", "analysis"):
         d = dataclasses.asdict(getattr(study, name))
         if name == "uncertainty":
             phys = d.pop("physical")
@@ -188,6 +192,9 @@ _STUDY_COMMENTS = {
     "ks.effort": "V/V: w_u = 1/effort on K S (1 V on a sensor -> at most this on an actuator)",
     "ks.backoff": "Ks (mixed sensitivity, paper Section 3.5) at backoff * optimal gamma",
     "ks.rtol": "relative accuracy of the gamma iteration",
+    "musyn.enabled": "mu-synthesis controller 'mu' and every controller's worst-case gain",
+    "musyn.level": "robust performance at level * gamma_opt (nominal Hinf optimum)",
+    "musyn.order": "states of the reduced mu controller (0: not reduced)",
     "dvf.gain": "direct velocity feedback, V per sensor volt",
     "analysis.band_rad_s": "band for the performance peaks (the paper's 0.13 implies 10)",
     "analysis.truth_elements": "mesh of the truth model (spillover check)",

@@ -152,7 +152,7 @@ def paper_comparison(summary: dict, result) -> list[Row]:
                     fmt(get(summary, "nominal_performance.holds")), get(
                         summary, "nominal_performance.holds"), "Equivalent to nominal "
                     "performance peak < 1 with the weight used."))
-    stab = {c: get(summary, f"controllers.{c}.stable") for c in ("H2", "Hinf", "Ks")
+    stab = {c: get(summary, f"controllers.{c}.stable") for c in ("H2", "Hinf", "Ks", "mu")
             if get(summary, f"controllers.{c}") is not None}
     rows.append(Row("Closed-loop stability", "both strategies asymptotically stable",
                     ", ".join(f"{c}: {fmt(v)}" for c, v in stab.items()),
@@ -177,13 +177,13 @@ def _load_rows(summary, result):
     red = []
     for lname, per in loads.items():
         parts = [f"{c} {fmt(get(per, f'{c}.rms_reduction'), 3)}\u00d7"
-                 for c in ("H2", "Hinf", "Ks") if c in per]
+                 for c in ("H2", "Hinf", "Ks", "mu") if c in per]
         red.append(f"{lname.replace('_', ' ')}: {', '.join(parts)}")
     vmax = max((_num(get(per, f"{c}.voltage_peak_v")) for per in loads.values() for c in per
                 if c != "none"), default=math.nan)
     limit = result.study.analysis.voltage_limit
     allred = all(_num(get(per, f"{c}.rms_reduction")) > 1 for per in loads.values()
-                 for c in ("H2", "Hinf", "Ks") if c in per)
+                 for c in ("H2", "Hinf", "Ks", "mu") if c in per)
     return [
         Row("Vibration reduced under the four loads", "yes (Figures 6\u201317, no numbers)",
             "tip RMS reduced by " + "; ".join(red), allred if loads else None,

@@ -30,8 +30,9 @@ CONTROLLED = {"color": "#1f5fa8", "linestyle": "-", "linewidth": 0.9}
 LIMIT = {"color": "#b22222", "linestyle": "--", "linewidth": 0.9}
 _FONT = 8
 _COLORS = {"none": "0.45", "DVF": "#7a7a00", "H2": "#1f5fa8", "Hinf": "#c0392b",
-           "Ks": "#2e8b57"}
-_LABELS = {"none": "free", "DVF": "DVF", "H2": "H$_2$", "Hinf": "H$_\\infty$", "Ks": "Ks"}
+           "Ks": "#2e8b57", "mu": "#7b3fa0"}
+_LABELS = {"none": "free", "DVF": "DVF", "H2": "H$_2$", "Hinf": "H$_\\infty$", "Ks": "Ks",
+           "mu": "$\\mu$"}
 
 
 def new_figure(nrows: int = 1, ncols: int = 1, size=(6.4, 3.2), sharex: bool = True, *,
@@ -429,7 +430,7 @@ def plot_closed_loop_damping(modes: dict, *, ax=None, max_hz=None):
     matplotlib.figure.Figure
     """
     fig, a = _one(ax, (4.6, 2.8))
-    markers = {"none": "o", "DVF": "s", "H2": "^", "Hinf": "v", "Ks": "D"}
+    markers = {"none": "o", "DVF": "s", "H2": "^", "Hinf": "v", "Ks": "D", "mu": "P"}
     for name, pairs in modes.items():
         p = np.asarray(pairs, float).reshape(-1, 2)
         p = p[(p[:, 0] > 0) & np.isfinite(p[:, 1]) & (p[:, 1] > 0)]

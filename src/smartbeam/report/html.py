@@ -17,7 +17,7 @@ from ..study.result import error_texts
 from ._html_base import esc, table, yes
 from .comparison import fmt, get, paper_comparison
 from .figures import DPI
-from .html_performance import ks_body, performance_body
+from .html_performance import ks_body, mu_body, performance_body
 from .parameters import parameter_html, physical_intro
 
 __all__ = ["render_html", "figure_png", "CSS"]
@@ -43,7 +43,7 @@ code{font-size:13px;background:#f4f4f4;padding:0 3px}small{color:#666}
 
 _SECTIONS = (("summary", "Summary"), ("model", "Model and natural frequencies"),
              ("h2", "H\u2082 design"), ("hinf", "H\u221e design"),
-             ("ks", "Ks: mixed-sensitivity design"),
+             ("ks", "Ks: mixed-sensitivity design"), ("mu", "\u03bc-synthesis"),
              ("robustness", "Robust stability"), ("performance", "Performance"),
              ("time", "Time responses"), ("spillover", "Spillover"),
              ("paper", "Paper versus this run"), ("claims", "Claims"),
@@ -97,7 +97,7 @@ def _summary_rows(s: dict, result) -> list:
     ]
     for lname, per in (s.get("loads") or {}).items():
         parts = [f"{c} {fmt(get(per, f'{c}.rms_reduction'), 3)}\u00d7" for c in
-                 ("DVF", "H2", "Hinf", "Ks") if c in per]
+                 ("DVF", "H2", "Hinf", "Ks", "mu") if c in per]
         v = max((get(per, f"{c}.voltage_peak_v") for c in per if c != "none"),
                 key=lambda x: x if isinstance(x, int | float) else -1, default=None)
         rows.append((f"Tip RMS reduction, {lname.replace('_', ' ')} load (peak voltage)",
@@ -361,6 +361,7 @@ def render_html(result, summary: dict, figures=(), pngs=None) -> str:
         _section("h2", _design_body(s, result, "H2", figs)),
         _section("hinf", _design_body(s, result, "Hinf", figs)),
         _section("ks", ks_body(s, result)),
+        _section("mu", mu_body(s, result)),
         _section("robustness", _robust_body(s, result, figs)),
         _section("performance", performance_body(s, result, figs)),
         _section("time", _time_body(s, result, figs)),

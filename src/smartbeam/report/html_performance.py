@@ -6,7 +6,7 @@ from __future__ import annotations
 from ._html_base import esc, table
 from .comparison import fmt, get
 
-__all__ = ["ks_body", "performance_body"]
+__all__ = ["ks_body", "mu_body", "performance_body"]
 
 _SPEC_TEXT = {"vibration": "vibration band-pass at mode 1 (the study's default)",
               "paper": "the paper's Eq. 3.26"}
@@ -94,3 +94,47 @@ def performance_body(s: dict, result, figs) -> str:
            + table(["specification", "best possible [lower, achieved]", "plant-forced bound",
                     "verdict"], _limit_rows(s), numeric=(1, 2)))
     return text + per + lim + figs("performance")
+
+
+def _worst_rows(s: dict) -> list:
+    wc = get(s, "robust_performance.worst_case_gain") or {}
+    g = wc.get("gamma_opt")
+    rows = []
+    for name, (lo, hi) in (wc.get("per_controller") or {}).items():
+        ok = isinstance(hi, float) and isinstance(g, float) and hi <= 1.1 * g
+        rows.append((esc(name), esc(fmt([lo, hi])),
+                     esc(fmt([lo / g, hi / g]) if isinstance(g, float) and isinstance(lo, float)
+                         else "\u2014"), esc("holds" if ok else "fails")))
+    return rows
+
+
+def mu_body(s: dict, result) -> str:
+    """Section "mu": the D-K iteration and every controller's worst-case gain."""
+    m = s.get("musyn")
+    if not result.study.musyn.enabled:
+        return ("<p>Not designed in this study (<code>musyn.enabled = false</code>; "
+                "<code>examples/robust-performance.toml</code> turns it on).</p>")
+    err = (s.get("errors") or {}).get("mu")
+    if err or m is None:
+        return f'<div class="status bad"><b>The \u03bc-synthesis failed</b>: {esc(err)}.</div>'
+    its = [(str(i), esc(fmt(it["mu"])), esc(fmt(it["gamma"])), esc(str(it["controller_order"])),
+            esc(fmt(it["fit_orders"][:4] if it["fit_orders"] else "\u2014")),
+            esc(fmt(it["elapsed_s"], 3))) for i, it in enumerate(m["iterations"])]
+    red = m.get("reduced") or {}
+    order = red.get("order", "\u2014")
+    text = (f"<p>D\u2013K iteration (<code>sb.musyn</code>) on the design channels with the "
+            f"study's uncertainty, for robust performance at level {fmt(m['level'])} "
+            f"({result.study.musyn.level:g} \u03b3<sub>opt</sub>): certified real "
+            f"\u03bc of the final loop {fmt(m['mu'])} at {fmt(m['peak_frequency_rad_s'])} "
+            f"rad/s (real parameters treated as complex: {fmt(m['complex_mu_upper'])}); "
+            f"{m['order']} states, reduced to {order} "
+            f"(\u03bc {fmt(red.get('mu'))}, stable {fmt(red.get('stable'))}). "
+            f"Stopped: {esc(m['stop_reason'])}.</p>")
+    wc = ("<h3>Worst-case gain over the box</h3><p>The study's robust-performance "
+          "specification: \u2016T<sub>zw</sub>\u2016\u221e \u2264 1.1 \u03b3<sub>opt</sub> "
+          "for every plant in the box (<code>sb.wcgain</code>: certified upper bound by "
+          "skewed \u03bc, lower bound by a rebuilt perturbation).</p>"
+          + table(["controller", "worst-case gain [lower, upper]", "in \u03b3_opt",
+                   "\u2264 1.1 \u03b3_opt"], _worst_rows(s), numeric=(1, 2)))
+    return (text + table(["iteration", "\u03bc [lower, upper]", "K-step \u03b3", "K order",
+                          "D fit orders", "time (s)"], its, numeric=(1, 2, 3, 5)) + wc)

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..design.musyn import musyn
 from ..errors import Failure, SmartBeamError
 from ..synthesis import h2 as h2_module
 from ..synthesis import hinf as hinf_module
@@ -49,6 +50,32 @@ def _ks(study, P, weight, ctrls: dict, errors: dict):
     return r
 
 
+def _gamma_opt(study, P, hinf) -> float:
+    """The nominal H-infinity optimum of the design channels (the study's Hinf's, if it was
+    designed on them)."""
+    if hinf is not None and study.hinf.setup == "nominal":
+        return float(hinf.gamma_opt)
+    return float(hinf_module.hinfsyn(held_system(P, "sys"), nmeas=P.ny, ncon=P.nu,
+                                     rtol=1e-4).gamma_opt)
+
+
+def _mu(study, P, up, hinf, ctrls: dict, errors: dict):
+    """The mu-synthesis controller at ``musyn.level`` x gamma_opt (reduced, re-certified)."""
+    m = study.musyn
+    try:
+        gopt = _gamma_opt(study, P, hinf)
+        r = musyn(up, level=m.level * gopt, max_iter=m.max_iter, order=m.order or None,
+                  max_time=m.max_time)
+    except SmartBeamError as e:
+        msg = Failure.from_exception(e)
+        ctrls["mu"] = (None, msg)
+        errors["mu"] = msg
+        return None, float("nan")
+    K = r.reduced.K if r.reduced is not None and r.reduced.stable else r.K
+    ctrls["mu"] = (K, None)
+    return r, gopt
+
+
 def design_controllers(study, P, up, errors: dict, weight=None) -> dict:
     """Design every enabled controller; failures go to ``errors`` and give K = None.
 
@@ -77,7 +104,9 @@ def design_controllers(study, P, up, errors: dict, weight=None) -> dict:
             errors["Hinf"] = msg
     ks = _ks(study, P, weight, ctrls, errors) if study.ks.enabled and weight is not None \
         else None
-    return {"controllers": ctrls, "h2": h2, "hinf": hinf, "ks": ks, "hinf_plant": hinf_plant}
+    mu, gopt = _mu(study, P, up, hinf, ctrls, errors) if study.musyn.enabled else (None, None)
+    return {"controllers": ctrls, "h2": h2, "hinf": hinf, "ks": ks, "musyn": mu,
+            "gamma_opt": gopt, "hinf_plant": hinf_plant}
 
 
 def _modes(poles: np.ndarray, n: int = 8) -> tuple:

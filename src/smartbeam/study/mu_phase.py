@@ -18,6 +18,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from .._cores import one_blas_thread, usable_cores
+from ..design.wcgain import wcgain
 from ..errors import Failure, SmartBeamError
 from ..robust import margins, performance, sampling
 from ..robust.performance import weight_parts
@@ -93,6 +94,14 @@ def _one_parameter(up, path, K, analysis):
         return Failure.from_exception(e)
 
 
+def _worst_case(up, K, analysis):
+    """Worst-case H-infinity gain of the design channels over the box (or Failure)."""
+    try:
+        return wcgain(up, K, max_time=analysis.mu_time_limit)
+    except SmartBeamError as e:
+        return Failure.from_exception(e)
+
+
 def _task(kind, up, K, weight, analysis):
     if isinstance(kind, tuple):      # ("rs1", path): one physical parameter alone
         return _one_parameter(up, kind[1], K, analysis)
@@ -102,6 +111,8 @@ def _task(kind, up, K, weight, analysis):
         up = uncertain_plant(model, unc, **kw)   # kw may hold combine=True
     if kind == "rs":
         return _robust_stability(up, K, analysis)
+    if kind == "wc":
+        return _worst_case(up, K, analysis)
     return _robust_performance(up, K, weight, analysis)
 
 
@@ -141,9 +152,14 @@ class MuPhase:
                 for _ in range(self.workers):      # spawn (and import) every worker now
                     self._ex.submit(_warm_up)
 
-    def submit(self, up, controllers: dict, weight, analysis) -> None:
-        """Start robust stability (with sampling) and robust performance of each controller."""
+    def submit(self, up, controllers: dict, weight, analysis, worst_case: bool = False
+               ) -> None:
+        """Start robust stability (with sampling) and robust performance of each controller;
+        with ``worst_case`` also its worst-case gain (:func:`~smartbeam.wcgain`, in
+        :attr:`worst_case` after :meth:`results`)."""
         self._tasks = [("rs", n) for n in controllers] + [("rp", n) for n in controllers]
+        self._tasks += [("wc", n) for n in controllers] if worst_case else []
+        self.worst_case = {}
         paths = tuple(getattr(getattr(up, "physical", None), "paths", ()))
         if len(paths) > 1:           # "which parameter matters": each alone, then all
             self._tasks += [(("rs1", p), n) for n in controllers for p in paths]
@@ -180,6 +196,10 @@ class MuPhase:
             for t in self._tasks:
                 if t[0] == kind or (kind == "rs" and isinstance(t[0], tuple)):
                     out[t] = self._run(t) if self._ex is None else self._futs[t].result()
+        for t in self._tasks:
+            if t[0] == "wc":
+                self.worst_case[t[1]] = (self._run(t) if self._ex is None
+                                         else self._futs[t].result())
         for t, v in out.items():
             if isinstance(t[0], tuple):
                 self.per_parameter.setdefault(t[1], {})[t[0][1]] = v

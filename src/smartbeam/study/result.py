@@ -37,7 +37,7 @@ if TYPE_CHECKING:
 __all__ = ["ControllerOutcome", "SensitivityCurves", "LoadOutcome", "SpilloverVerdict",
            "Claim", "StudyResult", "CONTROLLERS", "error_texts", "jsonable"]
 
-CONTROLLERS = ("none", "DVF", "H2", "Hinf", "Ks")
+CONTROLLERS = ("none", "DVF", "H2", "Hinf", "Ks", "mu")
 
 
 @dataclass(frozen=True, eq=False)
@@ -133,6 +133,10 @@ class StudyResult(SummaryRepr, Frozen):
     timings_s: Mapping[str, float]
     provenance: Mapping[str, object]
     ks: HinfResult | None = None  # the mixed-sensitivity design (paper Section 3.5)
+    musyn: object | None = None   # MusynResult of the "mu" controller (musyn.enabled)
+    gamma_opt: float | None = None  # nominal H-infinity optimum of the design channels
+    # controller -> WorstCaseGain or Failure (musyn.enabled)
+    worst_case: Mapping[str, object] = field(default_factory=dict)
     # spec ("vibration", "paper") -> SensitivityLimit or Failure: what no controller can do
     limits: Mapping[str, object] = field(default_factory=dict)
     errors: Mapping[str, Failure] = field(default_factory=dict)  # phase/controller -> failure

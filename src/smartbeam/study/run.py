@@ -118,7 +118,27 @@ def _spillover(truth, plant, outcomes, study):
     return out
 
 
-_DESIGNS = ("H2", "Hinf", "Ks")
+_DESIGNS = ("H2", "Hinf", "Ks", "mu")
+#: the study's robust-performance specification with mu-synthesis on: worst-case gain over
+#: the box at most this times the nominal H-infinity optimum
+RP_SPEC = 1.1
+
+
+def _worst_case_claims(worst: dict, gamma_opt) -> tuple:
+    """One claim per controller: worst-case gain <= 1.1 gamma_opt on the whole box."""
+    out = []
+    for name, w in (worst or {}).items():
+        text = (f"{name}: robust performance, worst-case gain over the box <= {RP_SPEC:g} "
+                "gamma_opt")
+        if isinstance(w, Failure):
+            out.append(Claim(text, False, str(w), "fails"))
+            continue
+        lo, hi = w.lower / gamma_opt, w.upper / gamma_opt
+        verdict = "holds" if hi <= RP_SPEC else "fails" if lo > RP_SPEC else "undecided"
+        out.append(Claim(text, verdict == "holds", f"worst-case gain in [{lo:.4g}, {hi:.4g}] "
+                         f"gamma_opt (gamma_opt = {gamma_opt:.4g}); certified upper bound by "
+                         "skewed mu, lower bound by a rebuilt perturbation", verdict))
+    return tuple(out)
 
 
 def _nominal_verdict(p, lim, effort: float) -> tuple[str, str]:
@@ -175,7 +195,7 @@ def _performance_claims(perf, limits, study) -> list[Claim]:
 def _claims(result_parts, study) -> tuple[Claim, ...]:
     rs, loads, spill, outcomes, perf, limits = result_parts
     claims = []
-    for name in ("H2", "Hinf") + (("Ks",) if "Ks" in outcomes else ()):
+    for name in ("H2", "Hinf") + tuple(n for n in ("Ks", "mu") if n in outcomes):
         m = rs.get(name)
         if m is None or isinstance(m, Failure):
             claims.append(Claim(f"{name}: robust stability for the study's uncertainty "
@@ -230,7 +250,9 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
     t0 = time.perf_counter()
     clock, errors = _Clock(progress), {}
     # the mu workers start now, so that their imports overlap the model and design phases
-    expected = 2 * (int(study.h2.enabled) + int(study.hinf.enabled) + int(study.ks.enabled))
+    expected = (2 + int(study.musyn.enabled)) * (int(study.h2.enabled) + int(study.hinf.enabled)
+                                                  + int(study.ks.enabled)
+                                                  + int(study.musyn.enabled))
     with MuPhase(default_workers(expected) if workers is None else workers) as mu:
         clock.start("model")
         model, truth, conv = _model_phase(study)
@@ -249,7 +271,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         # mu-analysis is spent on the model-based designs only
         analysed = {name: o.K for name, o in outcomes.items()
                     if o.K is not None and o.stable and name != "DVF"}
-        mu.submit(up, analysed, weight, study.analysis)
+        mu.submit(up, analysed, weight, study.analysis, worst_case=study.musyn.enabled)
         # while the mu-analyses run in the workers: frequency curves, simulations, spillover
         clock.start("simulation")
         sens = {name: sensitivity_curves(P, o.K, weight, study)
@@ -258,7 +280,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         clock.start("spillover")
         spill = _spillover(truth, P, outcomes, study)
         rs, samples, perf = mu.results(errors, clock=clock)
-        per_parameter = mu.per_parameter
+        per_parameter, worst = mu.per_parameter, mu.worst_case
         clock.stop()
         clock.timings.update(mu.timings)
     clock.timings["total"] = time.perf_counter() - t0
@@ -270,9 +292,11 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         truth_frequencies_hz=truth.natural_frequencies(min(20, truth.n_coords)),
         mesh_convergence=conv, plant=P, uncertain=up, hinf_plant=designs["hinf_plant"],
         weight=weight, h2=designs["h2"], hinf=designs["hinf"], ks=designs["ks"],
+        musyn=designs["musyn"], gamma_opt=designs["gamma_opt"], worst_case=worst,
         limits=limits, controllers=outcomes,
         robust_stability=rs, performance=perf, sensitivity=sens, sampling=samples,
         loads=loads, spillover=spill,
-        claims=_claims((rs, loads, spill, outcomes, perf, limits), study),
+        claims=_claims((rs, loads, spill, outcomes, perf, limits), study)
+        + _worst_case_claims(worst, designs["gamma_opt"]),
         assumptions=study.assumptions(), timings_s=dict(clock.timings),
         provenance=_provenance(study), errors=errors, parameter_margins=per_parameter)

@@ -19,7 +19,8 @@ from ..beam.spec import ModalDamping, SmartBeam, check_number
 from ..errors import ConfigError
 from ..simulation.loads import Impulse, PeriodicImpulse, Sinusoid, WhiteNoise
 
-__all__ = ["Study", "Weights", "H2Design", "HinfDesign", "KsDesign", "DVFDesign", "LoadCase",
+__all__ = ["Study", "Weights", "H2Design", "HinfDesign", "KsDesign", "MusynDesign", "DVFDesign",
+           "LoadCase",
            "Analysis", "Uncertainty", "paper_study", "ASSUMPTIONS", "LOAD_KINDS"]
 
 LOAD_KINDS = ("impulse", "sinusoid", "periodic-impulse", "white-noise")
@@ -182,6 +183,40 @@ class KsDesign:
 
 
 @dataclass(frozen=True)
+class MusynDesign:
+    """The mu-synthesis controller ("mu", :func:`~smartbeam.musyn`; off by default: it costs
+    about half a minute on the paper's beam).
+
+    Designed on the study's design channels (forces and sensor noise to nodal displacements
+    and weighted voltages) with the study's uncertainty, for robust performance at ``level``
+    times the nominal H-infinity optimum gamma_opt of the same channels; ``max_iter`` K steps
+    at most, the controller reduced to ``order`` states (0: not reduced) and re-certified.
+    With it on, every controller's worst-case gain over the box (:func:`~smartbeam.wcgain`)
+    goes into the report and ``summary.json``; the study's robust-performance specification
+    is worst-case gain <= 1.1 gamma_opt (within 10 % of the best nominal performance).
+    """
+
+    enabled: bool = False
+    level: float = 1.2
+    max_iter: int = 4
+    order: int = 40
+    max_time: float = 600.0
+
+    def __post_init__(self):
+        lv = check_number("musyn.level", self.level)
+        if lv < 1.0:
+            raise ConfigError("musyn.level", self.level, "must be >= 1 (times gamma_opt: no "
+                              "controller does better than the nominal optimum)")
+        for name in ("max_iter", "order"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < (1 if name == "max_iter"
+                                                                      else 0):
+                raise ConfigError(f"musyn.{name}", v, "must be a non-negative integer"
+                                  if name == "order" else "must be an integer >= 1")
+        check_number("musyn.max_time", self.max_time, unit="s")
+
+
+@dataclass(frozen=True)
 class DVFDesign:
     """Direct velocity feedback u = gain * y on every collocated pair (positive feedback; with
     the rate sensor and d31 < 0 a positive gain adds damping). ``gain`` in V per sensor volt.
@@ -290,6 +325,7 @@ class Study:
     h2: H2Design = field(default_factory=H2Design)
     hinf: HinfDesign = field(default_factory=HinfDesign)
     ks: KsDesign = field(default_factory=KsDesign)
+    musyn: MusynDesign = field(default_factory=MusynDesign)
     dvf: DVFDesign = field(default_factory=DVFDesign)
     loads: tuple[LoadCase, ...] = ()
     analysis: Analysis = field(default_factory=Analysis)
@@ -486,6 +522,13 @@ def _design_texts(study: Study) -> list[str]:
                f"disturbance on a sensor may command at most {_g(ks.effort)} V on an "
                f"actuator), designed at {_g(ks.backoff)} times the optimal gamma."
                if ks.enabled else "Ks (mixed-sensitivity) design: disabled.")
+    if study.musyn.enabled:
+        m = study.musyn
+        out.append(f"mu-synthesis ('mu'): D-K iteration on the design channels with the "
+                   f"study's uncertainty (real parameters treated as complex in the D step), "
+                   f"robust performance at {_g(m.level)} gamma_opt, at most {m.max_iter} K "
+                   f"steps, reduced to {m.order} states; robust-performance specification: "
+                   "worst-case gain <= 1.1 gamma_opt.")
     out.append(f"Direct velocity feedback baseline: u = {_g(study.dvf.gain)} y on every patch "
                "(V per sensor volt; on the paper's beam 50 makes the sampled loop chatter at "
                "the limit)." if study.dvf.enabled else

@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 
 from ..errors import Failure
+from ..systems._ss import held_system
 from .error_texts import error_texts
 from .jsonable import jsonable
 
@@ -75,6 +76,37 @@ def _best_possible(result) -> dict:
     return out
 
 
+def _musyn(result) -> dict | None:
+    r = getattr(result, "musyn", None)
+    if r is None:
+        return None
+    red = r.reduced
+    return {"level": r.level, "mu": [r.mu_lower, r.mu_upper],
+            "peak_frequency_rad_s": r.peak_frequency,
+            "complex_mu_upper": r.complex_mu_upper, "stop_reason": r.stop_reason,
+            "order": held_order(r), "reduced": None if red is None else {
+                "order": red.order, "stable": red.stable, "mu": [red.mu_lower, red.mu_upper],
+                "error_bound": red.error_bound},
+            "iterations": [{"mu": [it.mu_lower, it.mu_upper], "gamma": it.gamma,
+                            "controller_order": it.controller_order,
+                            "fit_orders": list(it.fit_orders), "elapsed_s": it.elapsed}
+                           for it in r.iterations]}
+
+
+def held_order(r) -> int:
+    """States of the full mu controller (without building the StateSpace)."""
+    return int(held_system(r, "K").nstates)
+
+
+def _worst_case(result) -> dict:
+    g = getattr(result, "gamma_opt", None)
+    out = {}
+    for name, w in (getattr(result, "worst_case", None) or {}).items():
+        out[name] = ([np.nan, np.nan] if isinstance(w, Failure) else [w.lower, w.upper])
+    return {"per_controller": out, "gamma_opt": g if g is not None else np.nan,
+            "specification_gamma_opt": 1.1} if out else {}
+
+
 def _ks(result) -> dict:
     ks = getattr(result, "ks", None)
     if ks is None:
@@ -113,6 +145,7 @@ def summarize(result) -> dict:
         "mesh_convergence_hz": {str(k): v for k, v in result.mesh_convergence.items()},
         "h2": {"norm": h2.norm if h2 else np.nan, "achieved": h2.achieved if h2 else np.nan},
         "ks": _ks(result),
+        "musyn": _musyn(result),
         "hinf": {"gamma": hinf.gamma if hinf else np.nan,
                  "gamma_opt": hinf.gamma_opt if hinf else np.nan,
                  "achieved": hinf.achieved if hinf else np.nan,
@@ -127,7 +160,9 @@ def summarize(result) -> dict:
                                 "best_possible": _best_possible(result)},
         "robust_performance": {"controller": head, **_performance(perf, "robust"),
                                "per_controller": {k: _performance(v, "robust") for k, v in
-                                                  result.performance.items()}},
+                                                  result.performance.items()},
+                               **({"worst_case_gain": _worst_case(result)}
+                                  if getattr(result, "worst_case", None) else {})},
         "loads": _loads(result),
         "spillover": {"stable": all(v.stable for k, v in result.spillover.items()
                                     if k in ("H2", "Hinf", "Ks")),
