@@ -70,3 +70,19 @@ def test_bad_input_is_fast_and_clear():
     with pytest.raises(ConfigError, match="performance block"):
         sb.musynperf(N, [[-1, 0], [-1, 0]])
     assert time.monotonic() - t0 < 1.0
+
+
+def test_wcgain_takes_physical_uncertainty_and_rebuilds_by_re_assembly():
+    import smartbeam as sb
+    from smartbeam.design.wcgain import perturbed_gain
+
+    model = sb.assemble(sb.paper_beam()).reduced(3)
+    P = sb.plant(model)
+    h = sb.hinfsyn(P, backoff=1.05)
+    up = sb.uncertain_plant(model, sb.PhysicalUncertainty({"piezo.d31": 0.2,
+                                                           "beam.sensor_gain": 0.1}))
+    w = sb.wcgain(up, h.K)
+    assert set(w.delta) == {"piezo.d31", "beam.sensor_gain"}
+    assert w.nominal <= w.lower <= w.upper
+    again = perturbed_gain(up, h.K, w.delta, w.critical_frequency)
+    assert abs(again - w.lower) <= 1e-8 * w.lower

@@ -38,7 +38,7 @@ from ..systems.closed_loop import controller_arrays, max_real, stability_tol
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.norms import hinfnorm
-from ..systems.uncertain import CHANNELS, UncertainPlant
+from ..systems.uncertain import UncertainPlant
 from ._dstep import response_error
 from ._scaled import require_stable_strict
 
@@ -100,7 +100,7 @@ class WorstCaseGain(SummaryRepr, Frozen):
 
 
 def _perturbed_loop(up: UncertainPlant, k, delta: dict):
-    gp = up.at(**{f"delta_{c}": float(delta.get(c, 0.0)) for c in CHANNELS})
+    gp = up.rebuild(delta)     # the paper's dM/dL/dK or physical parameters (re-assembly)
     s = held_system(gp, "sys")
     return lft_arrays(s, (k.A, k.B, k.C, k.D), nu=up.nu, ny=up.ny)
 
