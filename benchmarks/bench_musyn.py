@@ -8,8 +8,10 @@ Run:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_musyn.py [--dkpy PYTHON] [-
    w_I = (s+0.2)/(0.5s+1), w_P = 0.5(10s+1)/(10s+1e-5), the integrator moved to -1e-6 rad/s
    as dkpy does). sb.musyn (default options) against dkpy 0.1.9's documented example
    (DkIterFixedOrder, 3 iterations, 4th-order D fits, 61 frequencies, SLICOT synthesis, LMI
-   bisection for mu) run in a subprocess with a timeout (``--dkpy``: the interpreter of a
-   venv with dkpy; "dnf"/"failed" is a result). dkpy's controller is re-analysed by
+   bisection for mu) run in a subprocess with a timeout (``--dkpy`` or
+   ``$SMARTBEAM_DKPY_PYTHON``: the interpreter of a separate venv made with
+   ``python -m venv venv-dkpy && venv-dkpy/bin/pip install dkpy cvxpy control slycot``;
+   without one the peer is skipped; "dnf"/"failed" is a result). dkpy's controller is re-analysed by
    sb.musynperf, so both mu columns come from the same certified analysis.
 2. The paper beam (4 elements, study defaults: voltage_weight 1e-5, sensor_noise 1, H-inf
    back-off 1.05, box +-10/30/10 %; ``--big-box`` adds +-20/50/30 %): sb.wcgain of the
@@ -193,8 +195,9 @@ def beam_rows(box, levels, order):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--dkpy", default="/work/venv-dkpy/bin/python",
-                    help="python of a venv with dkpy ('' to skip)")
+    ap.add_argument("--dkpy", default=os.environ.get("SMARTBEAM_DKPY_PYTHON", ""),
+                    help="python of a separate venv with dkpy and cvxpy (default: "
+                         "$SMARTBEAM_DKPY_PYTHON; empty: skip the peer)")
     ap.add_argument("--timeout", type=float, default=300.0)
     ap.add_argument("--big-box", action="store_true")
     ap.add_argument("--levels", type=float, nargs="*", default=[1.05, 1.2])
