@@ -183,7 +183,15 @@ def _certified(N, st, rtol, t_end):
     left = t_end - time.monotonic()
     if left <= 0:
         raise ConvergenceError("musyn: time limit reached before the final certification")
-    r = mu_response(N, st, None, lower=False, refine=True, rtol=rtol, max_time=left)
+    return certified_peak(N, st, rtol, left)
+
+
+def certified_peak(N, st, rtol: float, max_time: float):
+    """(upper, lower, peak frequency, MuResponse) of mu over the whole axis of the stable
+    system ``N``: :func:`~smartbeam.mu_response` on its pole-aware grid with golden-section
+    refinement, then the bounds at 0 and infinity; the lower bound is verified
+    (:func:`peak_lower`, and the ends' own perturbations)."""
+    r = mu_response(N, st, None, lower=False, refine=True, rtol=rtol, max_time=max_time)
     up, lo, wpk = r.peak_upper, peak_lower(N, st, r), r.peak_frequency
     for w, b in end_bounds(N, st, rtol):
         lo = max(lo, b.lower)

@@ -11,12 +11,10 @@ from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, num
 from .._threads import with_blas_threads
 from ..errors import ConfigError
-from ..robust.mu_response import mu_response
 from ..systems._ss import as_arrays
 from ..systems.blocks import ComplexFull, as_structure
-from ._dstep import end_bounds
 from ._scaled import require_stable_strict
-from .musyn import peak_lower
+from .musyn import certified_peak
 
 __all__ = ["PerformanceMargin", "musynperf"]
 
@@ -74,11 +72,6 @@ def musynperf(closed_loop, blocks, *, rtol: float = 1e-3,
                           "full complex performance block")
     N = as_arrays(closed_loop, "closed_loop")
     require_stable_strict(N.A)
-    r = mu_response(N, st, None, lower=False, refine=True, rtol=rtol, max_time=max_time)
-    up, lo, wpk = r.peak_upper, peak_lower(N, st, r), r.peak_frequency
-    for w, b in end_bounds(N, st, rtol):
-        lo = max(lo, b.lower)
-        if b.upper > up:
-            up, wpk = b.upper, w
+    up, lo, wpk, _ = certified_peak(N, st, rtol, max_time)
     return PerformanceMargin(1.0 / up if up > 0 else np.inf, 1.0 / lo if lo > 0 else np.inf,
                              float(wpk), float(up), float(lo), time.monotonic() - t0)

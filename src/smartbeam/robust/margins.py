@@ -34,8 +34,8 @@ from ..errors import ConfigError
 from ..systems.closed_loop import DESIGN_MODEL_NOTE, controller_arrays, require_stable
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import UncertainPlant
-from .guarantee import GRID_ONLY, grid_only, whole_axis
-from .margins_lft import POLE_TOL, lft_margin_fields, parameter_search
+from .guarantee import GRID_ONLY
+from .margins_lft import POLE_TOL, lft_margin_fields, parameter_search, sweep_fields
 from .mu_sweep import Sweep, sweep_system
 
 __all__ = ["StabilityMargin", "robstab"]
@@ -335,8 +335,6 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
                      "isolated frequencies only), so margin[0] is set to margin[1]: exact "
                      "when the parameter-space search found the set (one parameter: its two "
                      "directions), not certified otherwise")
-    lo_margin = 1.0 / sw.peak_upper if sw.peak_upper > 0 else np.inf
-    up_margin = 1.0 / sw.peak_lower if sw.peak_lower > 0 else np.inf
     dest = pct = phys = dest_delta = None
     ver = {"verified": None}
     if sw.critical is not None:
@@ -359,19 +357,11 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
                          "margin's upper bound found in the sweep")
     else:
         notes.append("no destabilizing perturbation was found (mu lower bound 0)")
-    g = whole_axis(Md, up.blocks, sw.peak_upper, rtol=rtol) if certify else grid_only()
-    if g.guaranteed:
-        lo_margin = min(lo_margin, 1.0 / g.level)
-    robust = True if lo_margin > 1 else (False if up_margin <= 1 else None)
     return StabilityMargin(
-        margin=(float(lo_margin), float(up_margin)), critical_frequency=sw.critical_frequency,
-        destabilizing=dest, destabilizing_percent=pct, physical=phys, robustly_stable=robust,
-        omega=sw.omega, upper=sw.upper, lower=sw.lower, sigma_max=sw.sigma,
-        peak_upper=sw.peak_upper, peak_lower=sw.peak_lower, peak_frequency=sw.peak_frequency,
-        sigma_peak=sw.sigma_peak, verification=ver, notes=tuple(notes),
-        elapsed=time.monotonic() - t0, guaranteed=g.guaranteed, certified_level=g.level,
-        guarantee=g.text, destabilizing_delta=dest_delta,
-        units=dict(getattr(up, "units", None) or {}) or None)
+        **sweep_fields(sw, Md, up.blocks, rtol=rtol, certify=certify, verification=ver,
+                       notes=notes, t0=t0),
+        destabilizing=dest, destabilizing_percent=pct, physical=phys,
+        destabilizing_delta=dest_delta, units=dict(getattr(up, "units", None) or {}) or None)
 
 
 def _is_system(x) -> bool:

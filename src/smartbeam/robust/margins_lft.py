@@ -23,7 +23,7 @@ from .guarantee import grid_only, whole_axis
 from .mu import solve
 from .mu_sweep import sweep_system
 
-__all__ = ["POLE_TOL", "lft_margin_fields", "parameter_search"]
+__all__ = ["POLE_TOL", "lft_margin_fields", "parameter_search", "sweep_fields"]
 
 #: closed-loop pole of the rebuilt model must lie within this (relative) distance of j omega_c
 POLE_TOL = 1e-5
@@ -48,6 +48,26 @@ def parameter_search(Md, blocks, rtol: float, max_time: float):
     return rr.omega, replace(b, upper=max(b.upper, lo), lower=lo, perturbation=delta,
                              method=b.method + "; lower bound: parameter-space search",
                              _state=(b._state[0], delta * b.sigma_max))
+
+
+def sweep_fields(sw, Md, blocks, *, rtol: float, certify: bool, verification: dict,
+                 notes, t0: float) -> dict:
+    """The :class:`~smartbeam.robust.margins.StabilityMargin` fields that follow from the
+    sweep ``sw`` of ``Md`` alone: the margin (its lower end on the whole axis when
+    ``certify`` succeeds), the verdict, the curves, the guarantee and the timing."""
+    lo_margin = 1.0 / sw.peak_upper if sw.peak_upper > 0 else np.inf
+    up_margin = 1.0 / sw.peak_lower if sw.peak_lower > 0 else np.inf
+    g = whole_axis(Md, blocks, sw.peak_upper, rtol=rtol) if certify else grid_only()
+    if g.guaranteed:
+        lo_margin = min(lo_margin, 1.0 / g.level)
+    robust = True if lo_margin > 1 else (False if up_margin <= 1 else None)
+    return dict(
+        margin=(float(lo_margin), float(up_margin)), critical_frequency=sw.critical_frequency,
+        robustly_stable=robust, omega=sw.omega, upper=sw.upper, lower=sw.lower,
+        sigma_max=sw.sigma, peak_upper=sw.peak_upper, peak_lower=sw.peak_lower,
+        peak_frequency=sw.peak_frequency, sigma_peak=sw.sigma_peak, verification=verification,
+        notes=tuple(notes), elapsed=time.monotonic() - t0, guaranteed=g.guaranteed,
+        certified_level=g.level, guarantee=g.text)
 
 
 def _lft_verify(Md, delta: np.ndarray, w_c: float) -> dict:
@@ -99,8 +119,6 @@ def lft_margin_fields(sys, blocks, omega, *, rtol, max_time, refine, full_curves
     critical = parameter_search(Md, st, rtol, 0.25 * max_time)
     sw = sweep_system(Md, st, omega, rtol=rtol, max_time=max_time, refine=refine,
                       full_curves=full_curves, critical=critical)
-    lo_margin = 1.0 / sw.peak_upper if sw.peak_upper > 0 else np.inf
-    up_margin = 1.0 / sw.peak_lower if sw.peak_lower > 0 else np.inf
     notes = ["margin in units of the block structure: Delta with max block norm < margin "
              "keeps the loop stable"]
     dest, ver = None, {"verified": None}
@@ -111,15 +129,6 @@ def lft_margin_fields(sys, blocks, omega, *, rtol, max_time, refine, full_curves
             ver = _lft_verify(Md, delta, sw.critical_frequency)
     else:
         notes.append("no destabilizing perturbation was found (mu lower bound 0)")
-    g = whole_axis(Md, st, sw.peak_upper, rtol=rtol) if certify else grid_only()
-    if g.guaranteed:
-        lo_margin = min(lo_margin, 1.0 / g.level)
-    robust = True if lo_margin > 1 else (False if up_margin <= 1 else None)
-    return dict(
-        margin=(float(lo_margin), float(up_margin)), critical_frequency=sw.critical_frequency,
-        destabilizing=dest, destabilizing_percent=None, physical=None, robustly_stable=robust,
-        omega=sw.omega, upper=sw.upper, lower=sw.lower, sigma_max=sw.sigma,
-        peak_upper=sw.peak_upper, peak_lower=sw.peak_lower, peak_frequency=sw.peak_frequency,
-        sigma_peak=sw.sigma_peak, verification=ver, notes=tuple(notes),
-        elapsed=time.monotonic() - t0, guaranteed=g.guaranteed, certified_level=g.level,
-        guarantee=g.text)
+    return dict(sweep_fields(sw, Md, st, rtol=rtol, certify=certify, verification=ver,
+                             notes=notes, t0=t0),
+                destabilizing=dest, destabilizing_percent=None, physical=None)
