@@ -71,9 +71,9 @@ def test_best_possible_brackets_and_the_paper_weight_proof(setup):
 def test_verdicts_follow_the_limits(setup):
     study, model, P, _, _, _ = setup
     lim = performance_limits(study, P, model)
-    v, why = _nominal_verdict(None, lim["paper"], 500.0)
+    v, why = _nominal_verdict(lim["paper"], 500.0)
     assert v == "impossible" and "S(0) = I" in why
-    v, why = _nominal_verdict(None, lim["vibration"], 500.0)
+    v, why = _nominal_verdict(lim["vibration"], 500.0)
     assert v == "impossible" and "500 V" in why
 
 

@@ -141,7 +141,7 @@ def _worst_case_claims(worst: dict, gamma_opt) -> tuple:
     return tuple(out)
 
 
-def _nominal_verdict(p, lim, effort: float) -> tuple[str, str]:
+def _nominal_verdict(lim, effort: float) -> tuple[str, str]:
     """(verdict, why) of ||w_p S||_inf < 1 for a controller whose peak is not below 1."""
     if lim is None or isinstance(lim, Failure):
         return "fails", "" if lim is None else f"; best possible not computed: {lim}"
@@ -171,7 +171,7 @@ def _performance_claims(perf, limits, study) -> list[Claim]:
     lim = limits.get(study.weights.performance)
     band = p.band_peaks or {}
     holds_n = bool(p.nominal_peak < 1)
-    verdict_n, why = ("holds", "") if holds_n else _nominal_verdict(p, lim, study.ks.effort)
+    verdict_n, why = ("holds", "") if holds_n else _nominal_verdict(lim, study.ks.effort)
     if p.peak_upper < 1:
         verdict_r, why_r = "holds", ""
     elif verdict_n == "impossible" and lim is not None and lim.analytic >= 1:

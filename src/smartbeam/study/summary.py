@@ -84,7 +84,7 @@ def _musyn(result) -> dict | None:
     return {"level": r.level, "mu": [r.mu_lower, r.mu_upper],
             "peak_frequency_rad_s": r.peak_frequency,
             "complex_mu_upper": r.complex_mu_upper, "stop_reason": r.stop_reason,
-            "order": held_order(r), "reduced": None if red is None else {
+            "order": _held_order(r), "reduced": None if red is None else {
                 "order": red.order, "stable": red.stable, "mu": [red.mu_lower, red.mu_upper],
                 "error_bound": red.error_bound},
             "iterations": [{"mu": [it.mu_lower, it.mu_upper], "gamma": it.gamma,
@@ -93,7 +93,7 @@ def _musyn(result) -> dict | None:
                            for it in r.iterations]}
 
 
-def held_order(r) -> int:
+def _held_order(r) -> int:
     """States of the full mu controller (without building the StateSpace)."""
     return int(held_system(r, "K").nstates)
 
