@@ -128,3 +128,59 @@ def test_mu_worker_module_imports_no_plotting_library():
     (flags,) = _run("import sys, smartbeam.study.mu_phase\n"
                     "print('control' in sys.modules, 'matplotlib' in sys.modules)")
     assert flags.split() == ["False", "False"]
+
+
+STUDY_SCRIPT = """
+import sys, warnings
+from dataclasses import replace
+from smartbeam.errors import Failure
+from smartbeam.study import mu_phase
+from smartbeam.study.run import run_study
+from smartbeam.study.spec import Analysis, paper_study
+
+def skipped(kind, *args):            # the mu analyses are tested elsewhere; here: the rest
+    f = Failure("ConvergenceError", "skipped in this test")
+    return (f, f, f) if kind == "rs" else (f, f)
+
+mu_phase._task = skipped
+s = paper_study(analysis=replace(Analysis(), t_end=0.2, dt=1e-3, samples=8, n_frequencies=60,
+                                 truth_elements=8, convergence_elements=(2, 4)))
+with warnings.catch_warnings():
+    warnings.simplefilter("ignore")
+    r = run_study(s, workers=1)
+print('control' in sys.modules, 'matplotlib' in sys.modules)
+import control
+print(isinstance(r.weight, control.TransferFunction),
+      all(isinstance(o.K, control.StateSpace) for n, o in r.controllers.items() if n != "none"),
+      isinstance(r.hinf_plant, control.StateSpace), r.controllers["none"].K is None)
+w1 = 2 * 3.141592653589793 * r.model.natural_frequencies(1)[0]
+print(repr(float(abs(r.weight(1j * w1)))), repr(float(s.weights.performance_gain)))
+"""
+
+
+def test_study_builds_no_python_control_object_until_asked():
+    """The study computes on arrays (the json run never imports python-control); its
+    documented ``control`` fields (controllers, weight, H-infinity plant) build on access."""
+    flags, types, mags = _run(STUDY_SCRIPT)
+    assert flags.split() == ["False", "False"]
+    assert types.split() == ["True"] * 4
+    got, want = (float(x) for x in mags.split())
+    assert got == pytest.approx(want, rel=1e-12)      # |w_p(j w1)| = gain (the weight's peak)
+
+
+def test_transfer_recipe_realizes_its_transfer_function():
+    import control
+
+    from smartbeam.systems._ss import transfer_recipe
+
+    for num, den in (([1.0, 2.0, 10.0], [1.0, 70.0, 0.01]), ([3.0, 0.0], [2.0, 4.0, 1e4]),
+                     ([5.0], [1.0]), ([0.0, 1.0, 1.0], [1.0, 3.0, 3.0, 1.0])):
+        w = transfer_recipe(num, den)
+        ref = control.tf(num, den)
+        for s in (0.0, 0.3j, 2j, 50j, 1e4j):
+            n = w.nstates
+            G = (w.C @ np.linalg.solve(s * np.eye(n) - w.A, w.B) + w.D)[0, 0]
+            assert G == pytest.approx(complex(ref(s)), rel=1e-12, abs=1e-14)
+        assert isinstance(w.build(), control.TransferFunction)
+    with pytest.raises(sb.ConfigError, match="proper"):
+        transfer_recipe([1.0, 0.0, 0.0], [1.0, 1.0])

@@ -51,7 +51,8 @@ class SampledRobustness(SummaryRepr, Frozen):
     performance : ndarray
         Peak over the frequency grid of :math:`|w_p|\\bar\\sigma(S)` (with ``weight``) or of
         :math:`\\bar\\sigma(T_{zw})` (without); ``inf`` for unstable samples. A grid peak is
-        a lower bound of the H-infinity norm.
+        a lower bound of the H-infinity norm. NaN for stable samples with
+        ``performance=False``.
     n_unstable : int
     worst_stability : dict
         The sample with the largest ``max_real``: its deltas and ``max_real``.
@@ -180,7 +181,8 @@ def _performance(P, K, sensitivity: bool):
 @with_blas_threads
 def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000,
                       seed: int = 0, *, box: float = 1.0, margin=None, weight=None,
-                      omega=None, max_time: float = 300.0) -> SampledRobustness:
+                      omega=None, performance: bool = True,
+                      max_time: float = 300.0) -> SampledRobustness:
     r"""Monte Carlo robustness check over the uncertainty box, vertices included.
 
     Parameters
@@ -205,6 +207,10 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
         Frequency grid (rad/s) for the performance; default: 60 log-spaced points over the
         band of the nominal closed-loop poles. Each sample's own closed-loop pole
         frequencies (where lightly damped peaks sit) are added.
+    performance : bool
+        Compute each stable sample's performance number. ``False``: stability only (a
+        cross-check of a margin at about half the cost); ``performance`` is then NaN for the
+        stable samples and ``worst_performance`` has no deltas.
     max_time : float
         Wall-time bound (s).
 
@@ -241,7 +247,7 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
     _, _, poles0 = _performance(up.nominal, K, False)
     grid = _grid(poles0) if omega is None else np.asarray(omega, float).ravel()
     wabs = _weight_response(weight)
-    maxre, perf = np.empty(n), np.empty(n)
+    maxre, perf, stable = np.empty(n), np.empty(n), np.empty(n, bool)
     for i, d in enumerate(deltas):
         if time.monotonic() - t0 > max_time:
             raise ConvergenceError(f"sample_robustness: {max_time} s spent after {i} of {n} "
@@ -250,8 +256,9 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
         sys, ev, poles = _performance(up.rebuild(dict(zip(names, d.tolist(), strict=True))), K,
                                   weight is not None)
         maxre[i] = poles.real.max() if poles.size else -np.inf
-        if maxre[i] >= -stability_tol(sys[0]):
-            perf[i] = np.inf
+        stable[i] = maxre[i] < -stability_tol(sys[0])
+        if not stable[i] or not performance:
+            perf[i] = np.nan if stable[i] else np.inf
             continue
         w = np.union1d(grid, np.abs(poles.imag[poles.imag > 0]))
         G = ev(w, ev.default_refine())
@@ -259,17 +266,16 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
         if wabs is not None:
             sig = sig * wabs(w)
         perf[i] = sig.max()
-    stable = np.isfinite(perf)
     size = np.abs(deltas).max(axis=1)
     iw = int(np.argmax(maxre))
     worst_s = {"deltas": dict(zip(names, deltas[iw].tolist(), strict=True)),
                "max_real": float(maxre[iw])}
-    if stable.any():
+    if stable.any() and performance:
         ip = int(np.flatnonzero(stable)[np.argmax(perf[stable])])
         worst_p = {"deltas": dict(zip(names, deltas[ip].tolist(), strict=True)),
                    "performance": float(perf[ip])}
     else:
-        worst_p = {"deltas": None, "performance": np.inf}
+        worst_p = {"deltas": None, "performance": np.inf if performance else np.nan}
     unstable_size = float(size[~stable].min()) if (~stable).any() else np.inf
     viol = cons = None
     if margin_lo is not None:

@@ -9,7 +9,7 @@ from ..errors import Failure, SmartBeamError
 from ..synthesis import h2 as h2_module
 from ..synthesis import hinf as hinf_module
 from ..synthesis.mixsyn import mixsyn
-from ..systems._ss import as_arrays, held_system, to_statespace
+from ..systems._ss import as_arrays, held_system, recipe
 from ..systems.lft import lft_arrays
 from ..systems.norms import h2norm, hinfnorm
 from .result import ControllerOutcome
@@ -24,9 +24,9 @@ def dvf_controller(gain: float, n: int):
     actuator map (docs/model.md), so u = g y with g > 0 applies the force
     -g G_S B_a B_a^T q': pure damping, stable for every g > 0.
     """
-    return to_statespace(np.zeros((0, 0)), np.zeros((0, n)), np.zeros((n, 0)),
-                         gain * np.eye(n), inputs=[f"y[{i}]" for i in range(n)],
-                         outputs=[f"u[{i}]" for i in range(n)], name="DVF")
+    return recipe(np.zeros((0, 0)), np.zeros((0, n)), np.zeros((n, 0)), gain * np.eye(n),
+                  inputs=[f"y[{i}]" for i in range(n)], outputs=[f"u[{i}]" for i in range(n)],
+                  name="DVF")
 
 
 def sensor_plant(P) -> tuple:
@@ -46,7 +46,7 @@ def _ks(study, P, weight, ctrls: dict, errors: dict):
         ctrls["Ks"] = (None, msg)
         errors["Ks"] = msg
         return None
-    ctrls["Ks"] = (r.K, None)
+    ctrls["Ks"] = (held_system(r, "K"), None)
     return r
 
 
@@ -71,7 +71,8 @@ def _mu(study, P, up, hinf, ctrls: dict, errors: dict):
         ctrls["mu"] = (None, msg)
         errors["mu"] = msg
         return None, float("nan")
-    K = r.reduced.K if r.reduced is not None and r.reduced.stable else r.K
+    K = (held_system(r.reduced, "K") if r.reduced is not None and r.reduced.stable
+         else held_system(r, "K"))
     ctrls["mu"] = (K, None)
     return r, gopt
 
@@ -87,17 +88,17 @@ def design_controllers(study, P, up, errors: dict, weight=None) -> dict:
     if study.h2.enabled:
         try:
             h2 = h2_module.h2syn(P)
-            ctrls["H2"] = (h2.K, None)
+            ctrls["H2"] = (held_system(h2, "K"), None)
         except SmartBeamError as e:
             msg = Failure.from_exception(e)
             ctrls["H2"] = (None, msg)
             errors["H2"] = msg
-    hinf_plant = P.sys if study.hinf.setup == "nominal" else up.sys
+    hinf_plant = held_system(P if study.hinf.setup == "nominal" else up, "sys")
     if study.hinf.enabled:
         try:
             hinf = hinf_module.hinfsyn(hinf_plant, nmeas=P.ny, ncon=P.nu,
                                        rtol=study.hinf.rtol, backoff=study.hinf.backoff)
-            ctrls["Hinf"] = (hinf.K, None)
+            ctrls["Hinf"] = (held_system(hinf, "K"), None)
         except SmartBeamError as e:
             msg = Failure.from_exception(e)
             ctrls["Hinf"] = (None, msg)

@@ -4,23 +4,28 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..systems._ss import as_arrays
+from ..systems._ss import as_arrays, transfer_recipe
 from ..systems.freqresp import freqresp
 from .result import SensitivityCurves
 
-__all__ = ["performance_weight", "sensitivity_curves", "study_omega"]
+__all__ = ["performance_weight", "weight_recipe", "sensitivity_curves", "study_omega"]
+
+
+def weight_recipe(study, model):
+    """w_p(s) as a :class:`~smartbeam.systems._ss.TransferRecipe`: its coefficients and a
+    state-space realization, without importing python-control (see
+    :class:`~smartbeam.study.spec.Weights`)."""
+    w = study.weights
+    if w.performance == "paper":
+        return transfer_recipe([1.0, 2.0, 10.0], [1.0, 70.0, 0.01])  # Eq. 3.26
+    w1 = 2 * np.pi * float(model.natural_frequencies(1)[0])
+    z, k = w.performance_damping, w.performance_gain
+    return transfer_recipe([k * 2 * z * w1, 0.0], [1.0, 2 * z * w1, w1**2])
 
 
 def performance_weight(study, model):
     """w_p(s) as a control.TransferFunction (see :class:`~smartbeam.study.spec.Weights`)."""
-    import control
-
-    w = study.weights
-    if w.performance == "paper":
-        return control.tf([1.0, 2.0, 10.0], [1.0, 70.0, 0.01])  # Eq. 3.26
-    w1 = 2 * np.pi * float(model.natural_frequencies(1)[0])
-    z, k = w.performance_damping, w.performance_gain
-    return control.tf([k * 2 * z * w1, 0.0], [1.0, 2 * z * w1, w1**2])
+    return weight_recipe(study, model).build()
 
 
 def study_omega(study, model) -> np.ndarray:
@@ -46,8 +51,16 @@ def sensitivity_curves(P, K, weight, study) -> SensitivityCurves:
     T = np.eye(n)[None] - S
     sS = np.linalg.svd(S, compute_uv=False)
     sT = np.linalg.svd(T, compute_uv=False)
-    import control
-
-    wp = np.abs(freqresp(control.ss(weight), omega)[0, 0])
+    wp = np.abs(freqresp(_weight_system(weight), omega)[0, 0])
     return SensitivityCurves(omega=omega, S_max=sS[:, 0], S_min=sS[:, -1], T_max=sT[:, 0],
                              T_min=sT[:, -1], inv_weight=1.0 / wp)
+
+
+def _weight_system(weight):
+    """A SISO weight (TransferFunction, StateSpace, recipe or arrays) as a system
+    :func:`~smartbeam.systems.freqresp.freqresp` takes."""
+    if hasattr(weight, "num") and hasattr(weight, "den") and not hasattr(weight, "A"):
+        import control
+
+        return control.ss(weight)
+    return weight

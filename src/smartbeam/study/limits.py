@@ -8,7 +8,7 @@ from dataclasses import replace
 from ..errors import Failure, SmartBeamError
 from ..synthesis.mixsyn import best_sensitivity
 from .controllers import sensor_plant
-from .frequency import performance_weight
+from .frequency import weight_recipe
 
 __all__ = ["SPECIFICATIONS", "performance_limits"]
 
@@ -30,7 +30,7 @@ def performance_limits(study, P, model) -> dict:
     for kind in SPECIFICATIONS:
         s = replace(study, weights=replace(study.weights, performance=kind))
         try:
-            out[kind] = best_sensitivity(G, performance_weight(s, model),
+            out[kind] = best_sensitivity(G, weight_recipe(s, model),
                                          1.0 / study.ks.effort, rtol=study.ks.rtol)
         except SmartBeamError as e:
             out[kind] = Failure.from_exception(e)

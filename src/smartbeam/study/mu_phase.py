@@ -2,10 +2,11 @@
 performance of every model-based controller, in worker processes when the machine has cores
 to spare.
 
-The four analyses of the paper study (robust stability and performance of H2 and H-infinity)
+The analyses of the paper study (robust stability and performance of H2, H-infinity and Ks)
 are independent and each runs single-threaded numerics, so they run in a process pool
-(``spawn``: safe next to threads). Results do not depend on the number of workers: every
-iteration in :mod:`smartbeam.robust` is bounded by counts, not clocks. Inside a daemonic
+(``forkserver`` where the platform has one, else ``spawn``: both safe next to threads).
+Results do not depend on the number of workers: every iteration in :mod:`smartbeam.robust` is
+bounded by counts, not clocks. Inside a daemonic
 process (e.g. a Dask worker running a sweep point) the pool is not available and the tasks run
 in order in the calling process.
 """
@@ -61,7 +62,7 @@ def _robust_stability(up, K, analysis):
         n = max(analysis.samples, 2 ** len(up.channels))
         s = sampling.sample_robustness(up, K, n=n, seed=analysis.seed,
                                        margin=None if isinstance(m, Failure) else m,
-                                       max_time=analysis.mu_time_limit)
+                                       performance=False, max_time=analysis.mu_time_limit)
     except SmartBeamError as e:
         s = Failure.from_exception(e)
     return m, s, err
@@ -126,6 +127,20 @@ def _warm_up() -> None:
     unpickling this function imports this module, which imports them at its top."""
 
 
+def _context():
+    """The pool's start method: ``forkserver`` where available (one server process imports
+    this module once and every worker forks from it: about 0.7 s of CPU less for a pool of
+    two than each worker importing numpy, scipy and smartbeam, and no re-run of the caller's
+    ``__main__``), else ``spawn``. Neither forks the calling process, so both are safe next to
+    threads. If a forkserver is already running (started by the application), it is used as
+    it is and the workers import the analysis modules on their first task."""
+    if "forkserver" in mp.get_all_start_methods():
+        ctx = mp.get_context("forkserver")
+        ctx.set_forkserver_preload([__name__])
+        return ctx
+    return mp.get_context("spawn")
+
+
 class MuPhase:
     """The mu phase as a pipeline: worker processes start (and import) at once, the analyses
     are submitted when the controllers exist, the caller does other work meanwhile and
@@ -147,8 +162,7 @@ class MuPhase:
         self._t_submit = None
         if self.workers > 1:
             with one_blas_thread():
-                self._ex = ProcessPoolExecutor(self.workers,
-                                               mp_context=mp.get_context("spawn"))
+                self._ex = ProcessPoolExecutor(self.workers, mp_context=_context())
                 for _ in range(self.workers):      # spawn (and import) every worker now
                     self._ex.submit(_warm_up)
 

@@ -16,6 +16,7 @@ import numpy as np
 from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, first_line, num
 from ..errors import Failure
+from ..systems._ss import lazy_statespace
 from .error_texts import error_texts
 from .jsonable import jsonable
 from .summary import summarize
@@ -40,6 +41,7 @@ __all__ = ["ControllerOutcome", "SensitivityCurves", "LoadOutcome", "SpilloverVe
 CONTROLLERS = ("none", "DVF", "H2", "Hinf", "Ks", "mu")
 
 
+@lazy_statespace("K")
 @dataclass(frozen=True, eq=False)
 class ControllerOutcome(Frozen):
     """One controller on the nominal design plant (positive feedback u = K y)."""
@@ -103,6 +105,7 @@ class Claim(Frozen):
     verdict: str = ""
 
 
+@lazy_statespace("hinf_plant", "weight")
 @dataclass(frozen=True, eq=False, repr=False)
 class StudyResult(SummaryRepr, Frozen):
     """Everything :func:`~smartbeam.run_study` computed."""

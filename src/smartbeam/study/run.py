@@ -23,7 +23,7 @@ from ..systems.lft import lft_arrays
 from ..systems.plant import plant as make_plant
 from ..systems.uncertain import uncertain_plant
 from .controllers import closed_loop_outcome, design_controllers
-from .frequency import performance_weight, sensitivity_curves
+from .frequency import sensitivity_curves, weight_recipe
 from .limits import performance_limits
 from .mu_phase import MuPhase, default_workers
 from .result import Claim, LoadOutcome, SpilloverVerdict, StudyResult
@@ -80,8 +80,14 @@ def _ratio(reference: float, value: float) -> float:
     return reference / value if value > 0 else float("inf")
 
 
+def _held_K(outcome):
+    """The controller of ``outcome`` as arrays (a recipe), without building the lazy
+    ``control.StateSpace`` (only a user who reads ``.K`` imports python-control)."""
+    return held_system(outcome, "K")
+
+
 def _simulations(model, plant, outcomes, study):
-    ctrls = {name: o.K for name, o in outcomes.items() if name == "none" or o.stable}
+    ctrls = {name: _held_K(o) for name, o in outcomes.items() if name == "none" or o.stable}
     a = study.analysis
     loads = {}
     for case in study.loads:
@@ -106,9 +112,9 @@ def _spillover(truth, plant, outcomes, study):
                     sensor_noise=plant.sensor_noise)
     out = {}
     for name, o in outcomes.items():
-        if o.K is None:
+        if _held_K(o) is None:
             continue
-        A = np.asarray(lft_arrays(Pt, o.K).A)
+        A = np.asarray(lft_arrays(Pt, _held_K(o)).A)
         re = float(np.max(np.linalg.eigvals(A).real))
         out[name] = SpilloverVerdict(stable=re < 0, max_real_part=re,
                                      truth_elements=study.analysis.truth_elements,
@@ -261,7 +267,7 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         u = study.uncertainty
         up = uncertain_plant(model, u.for_plant(), combine=u.combine,
                              voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
-        weight = performance_weight(study, model)
+        weight = weight_recipe(study, model)
         clock.start("design")
         designs = design_controllers(study, P, up, errors, weight)
         limits = performance_limits(study, P, model)
@@ -269,13 +275,13 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
                     for name, (K, err) in designs["controllers"].items()}
         # DVF on collocated rate sensors is passive: stable for every positive M, D, K, so
         # mu-analysis is spent on the model-based designs only
-        analysed = {name: o.K for name, o in outcomes.items()
-                    if o.K is not None and o.stable and name != "DVF"}
+        analysed = {name: _held_K(o) for name, o in outcomes.items()
+                    if _held_K(o) is not None and o.stable and name != "DVF"}
         mu.submit(up, analysed, weight, study.analysis, worst_case=study.musyn.enabled)
         # while the mu-analyses run in the workers: frequency curves, simulations, spillover
         clock.start("simulation")
-        sens = {name: sensitivity_curves(P, o.K, weight, study)
-                for name, o in outcomes.items() if o.K is not None and o.stable}
+        sens = {name: sensitivity_curves(P, _held_K(o), weight, study)
+                for name, o in outcomes.items() if _held_K(o) is not None and o.stable}
         loads = _simulations(model, P, outcomes, study)
         clock.start("spillover")
         spill = _spillover(truth, P, outcomes, study)

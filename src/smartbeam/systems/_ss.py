@@ -21,8 +21,9 @@ import numpy as np
 from .._frozen import Frozen, thaw
 from ..errors import AssumptionError, ConfigError
 
-__all__ = ["StateSpaceArrays", "SystemRecipe", "LazyStateSpace", "lazy_statespace",
-           "held_system", "recipe", "as_arrays", "partition", "to_statespace"]
+__all__ = ["StateSpaceArrays", "SystemRecipe", "TransferRecipe", "LazyStateSpace",
+           "lazy_statespace", "held_system", "recipe", "transfer_recipe", "as_arrays",
+           "partition", "to_statespace"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -81,6 +82,24 @@ class SystemRecipe(StateSpaceArrays, Frozen):
         return to_statespace(self.A, self.B, self.C, self.D, inputs=self.inputs,
                              outputs=self.outputs, states=self.states, name=self.name)
 
+    build = statespace
+
+
+@dataclass(frozen=True, eq=False)
+class TransferRecipe(StateSpaceArrays, Frozen):
+    """A SISO ``control.TransferFunction`` that is not built yet: its coefficients (highest
+    power first) and, for internal use, a balanced controllable-form realization (A, B, C, D)
+    of the same transfer function (from :func:`transfer_recipe`)."""
+
+    numerator: tuple = ()
+    denominator: tuple = ()
+
+    def build(self):
+        """The ``control.TransferFunction`` (a new one at each call)."""
+        import control
+
+        return control.tf(list(self.numerator), list(self.denominator))
+
 
 def recipe(A, B, C, D, inputs=None, outputs=None, states=None, name=None) -> SystemRecipe:
     """A :class:`SystemRecipe` of float arrays (the arguments of :func:`to_statespace`)."""
@@ -88,6 +107,52 @@ def recipe(A, B, C, D, inputs=None, outputs=None, states=None, name=None) -> Sys
     return SystemRecipe(A, B, C, D, None if inputs is None else tuple(inputs),
                         None if outputs is None else tuple(outputs),
                         None if states is None else tuple(states), name)
+
+
+def transfer_recipe(num, den) -> TransferRecipe:
+    """A :class:`TransferRecipe` of the proper SISO transfer function ``num(s) / den(s)``
+    (coefficients highest power first).
+
+    The realization is the controllable canonical form of the monic denominator, balanced by
+    a diagonal similarity (:func:`scipy.linalg.matrix_balance`), so that coefficients of
+    very different size (a pole at 1e-4 rad/s next to one at 70) stay well scaled.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> w = transfer_recipe([1.0, 2.0, 10.0], [1.0, 70.0, 0.01])
+    >>> s = 2j
+    >>> G = w.C @ np.linalg.solve(s * np.eye(2) - w.A, w.B) + w.D
+    >>> bool(np.isclose(G[0, 0], (s**2 + 2 * s + 10) / (s**2 + 70 * s + 0.01)))
+    True
+    """
+    from scipy.linalg import matrix_balance
+
+    num = np.trim_zeros(np.atleast_1d(np.asarray(num, float)), "f")
+    den = np.trim_zeros(np.atleast_1d(np.asarray(den, float)), "f")
+    if den.size == 0:
+        raise ConfigError("den", "0", "the denominator must not be zero")
+    if num.size > den.size:
+        raise ConfigError("num", num.tolist(), "the transfer function must be proper "
+                          "(numerator degree at most the denominator's)")
+    n = den.size - 1
+    a = den / den[0]
+    b = np.concatenate([np.zeros(den.size - num.size), num / den[0]])
+    D = np.array([[b[0]]])
+    A = np.zeros((n, n))
+    if n:
+        A[0] = -a[1:]
+        A[1:, :-1] = np.eye(n - 1)
+        _, (scale, _) = matrix_balance(A, permute=False, separate=True)
+        A = A * (1.0 / scale)[:, None] * scale[None, :]
+    else:
+        scale = np.ones(0)
+    B = np.zeros((n, 1))
+    C = (b[1:] - b[0] * a[1:])[None, :]
+    if n:
+        B[0, 0] = 1.0 / scale[0]
+        C = C * scale[None, :]
+    return TransferRecipe(A, B, C, D, tuple(num.tolist()), tuple(den.tolist()))
 
 
 class LazyStateSpace:
@@ -116,8 +181,8 @@ class LazyStateSpace:
             held = d[self.slot]
         except KeyError:
             raise AttributeError(self.name) from None
-        if isinstance(held, SystemRecipe):
-            built = _read_only(held.statespace())
+        if isinstance(held, SystemRecipe | TransferRecipe):
+            built = _read_only(held.build())
         elif isinstance(held, StateSpaceArrays):
             built = _read_only(to_statespace(held.A, held.B, held.C, held.D))
         else:
@@ -144,7 +209,8 @@ def _getstate(self):
     mapping proxies as dicts: :func:`~smartbeam._frozen.thaw`)."""
     d = thaw(self.__dict__)
     for name in type(self)._lazy_fields:
-        if f"_{name}_recipe" in d and isinstance(d[f"_{name}_recipe"], SystemRecipe):
+        if f"_{name}_recipe" in d and isinstance(d[f"_{name}_recipe"],
+                                                  SystemRecipe | TransferRecipe):
             d.pop(name, None)
     return d
 
