@@ -7,7 +7,7 @@ import multiprocessing as mp
 import numpy as np
 
 import smartbeam as sb
-from smartbeam.study.mu_phase import default_workers, mu_analyses
+from smartbeam.study.mu_phase import MuPhase, default_workers, mu_analyses
 from smartbeam.study.spec import paper_study
 
 
@@ -32,6 +32,33 @@ def test_workers_do_not_change_the_numbers():
     assert (p1["H2"].peak_lower, p1["H2"].peak_upper) == (p2["H2"].peak_lower,
                                                           p2["H2"].peak_upper)
     assert s1["H2"].worst_stability == s2["H2"].worst_stability
+
+
+def test_analyses_taken_back_by_the_caller_give_the_workers_numbers():
+    """Analyses no worker has started when the caller asks for the results run in the
+    calling process (it would idle otherwise); the numbers are those of a serial run."""
+    study = paper_study()
+    model = sb.assemble(sb.paper_beam()).reduced(2)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3,
+                                                            stiffness=0.1))
+    P = sb.plant(model)
+    ctrls = {"H2": sb.h2syn(P).K, "Hinf": sb.hinfsyn(P, backoff=1.05).K,
+             "DVF": (np.zeros((0, 0)), np.zeros((0, P.ny)), np.zeros((P.nu, 0)),
+                     0.1 * np.eye(P.nu))}
+    errors: dict = {}
+    serial = mu_analyses(up, ctrls, 0.5, study.analysis, errors, workers=1)
+    with MuPhase(2) as phase:
+        phase.submit(up, ctrls, 0.5, study.analysis)
+        pooled = phase.results(errors)
+        stolen = set(phase._stolen)
+    assert not errors
+    # 6 analyses, 2 workers: at most 3 are handed out at once, the last ones come back here
+    assert ("rp", "DVF") in stolen and len(stolen) <= 3
+    for name in ctrls:
+        assert serial[0][name].margin == pooled[0][name].margin
+        assert np.array_equal(serial[0][name].upper, pooled[0][name].upper)
+        assert serial[2][name].peak_upper == pooled[2][name].peak_upper
+        assert serial[1][name].worst_stability == pooled[1][name].worst_stability
 
 
 def test_daemonic_processes_run_in_order():

@@ -12,22 +12,22 @@ import os
 import sys
 
 from ._cli_common import Parser, run
-from ._outdir import atomic_outdir, check_outdir
+from ._pool import start_pool_server
 from ._version import __version__
-from .beam.assembly import assemble
-from .beam.paper import paper_beam
 from .errors import ConfigError
-from .io.study_config import example_study_toml, load_study
-from .report.write import parse_formats, write_outputs
-from .study.error_texts import error_texts
-from .study.run import run_study
-from .study.spec import paper_study
 from .sweep.cli import add_sweep_parser
+
+# The commands import the numerical modules when they run (not here), so that `smartbeam run`
+# can start the mu phase's process server first: its import of numpy, scipy and the analysis
+# modules then overlaps this process's own (smartbeam._pool).
 
 __all__ = ["main"]
 
 
 def _load_spec(path, elements=None, theory=None):
+    from .beam.paper import paper_beam
+    from .io.study_config import load_study
+
     if path is None:
         spec = paper_beam()
     else:
@@ -43,6 +43,8 @@ def _load_spec(path, elements=None, theory=None):
 def _cmd_modes(args) -> int:
     if args.count < 1:
         raise ConfigError("--count", args.count, "must be >= 1")
+    from .beam.assembly import assemble
+
     spec = _load_spec(args.config, args.elements, args.theory)
     model = assemble(spec)
     f = model.natural_frequencies(args.count)
@@ -59,6 +61,8 @@ def _cmd_config(args) -> int:
     if not args.example:
         raise ConfigError("config", "", "use `smartbeam config --example` to print the "
                           "paper's configuration")
+    from .io.study_config import example_study_toml
+
     sys.stdout.write(example_study_toml())
     return 0
 
@@ -92,6 +96,14 @@ class _Progress:
 
 
 def _cmd_run(args) -> int:
+    start_pool_server()
+    from ._outdir import atomic_outdir, check_outdir
+    from .io.study_config import load_study
+    from .report.write import parse_formats, write_outputs
+    from .study.error_texts import error_texts
+    from .study.run import run_study
+    from .study.spec import paper_study
+
     try:
         formats = parse_formats(args.format)
     except ConfigError as e:                       # the library names the parameter

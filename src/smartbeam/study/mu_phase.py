@@ -4,7 +4,7 @@ to spare.
 
 The analyses of the paper study (robust stability and performance of H2, H-infinity and Ks)
 are independent and each runs single-threaded numerics, so they run in a process pool
-(``forkserver`` where the platform has one, else ``spawn``: both safe next to threads).
+(``forkserver`` where the platform has one, else ``spawn``: :mod:`smartbeam._pool`).
 Results do not depend on the number of workers: every iteration in :mod:`smartbeam.robust` is
 bounded by counts, not clocks. Inside a daemonic
 process (e.g. a Dask worker running a sweep point) the pool is not available and the tasks run
@@ -19,6 +19,7 @@ import time
 from concurrent.futures import ProcessPoolExecutor
 
 from .._cores import one_blas_thread, usable_cores
+from .._pool import pool_context
 from ..design.wcgain import wcgain
 from ..errors import Failure, SmartBeamError
 from ..robust import margins, performance, sampling
@@ -127,24 +128,12 @@ def _warm_up() -> None:
     unpickling this function imports this module, which imports them at its top."""
 
 
-def _context():
-    """The pool's start method: ``forkserver`` where available (one server process imports
-    this module once and every worker forks from it: about 0.7 s of CPU less for a pool of
-    two than each worker importing numpy, scipy and smartbeam, and no re-run of the caller's
-    ``__main__``), else ``spawn``. Neither forks the calling process, so both are safe next to
-    threads. If a forkserver is already running (started by the application), it is used as
-    it is and the workers import the analysis modules on their first task."""
-    if "forkserver" in mp.get_all_start_methods():
-        ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload([__name__])
-        return ctx
-    return mp.get_context("spawn")
-
-
 class MuPhase:
     """The mu phase as a pipeline: worker processes start (and import) at once, the analyses
     are submitted when the controllers exist, the caller does other work meanwhile and
-    collects the results at the end.
+    collects the results at the end. When it does, it first takes back the analyses no worker
+    has started yet and runs them itself (its core would otherwise idle while the workers
+    finish).
 
     With ``workers == 1`` (or inside a daemonic process / Dask worker) nothing runs in the
     background: :meth:`results` computes the analyses in order. The numbers are the same
@@ -158,11 +147,12 @@ class MuPhase:
         self._tasks: list = []
         self._run = None
         self._futs: dict = {}
+        self._stolen: dict = {}
         self._done_at: dict = {}
         self._t_submit = None
         if self.workers > 1:
             with one_blas_thread():
-                self._ex = ProcessPoolExecutor(self.workers, mp_context=_context())
+                self._ex = ProcessPoolExecutor(self.workers, mp_context=pool_context())
                 for _ in range(self.workers):      # spawn (and import) every worker now
                     self._ex.submit(_warm_up)
 
@@ -188,6 +178,8 @@ class MuPhase:
         parts = up.recipe_parts()
         arrays = {n: _arrays(K) for n, K in controllers.items()}
         weight = _shippable_weight(weight)
+        # what a worker computes, for the analyses this process takes back (_steal)
+        self._run = lambda t: _task(t[0], parts, arrays[t[1]], weight, analysis)
         for t in self._tasks:
             f = self._ex.submit(_task, t[0], parts, arrays[t[1]], weight, analysis)
             f.add_done_callback(lambda _f, t=t: self._done_at.__setitem__(
@@ -204,16 +196,19 @@ class MuPhase:
         time from submission to the last result of each kind.
         """
         out = {}
+        if self._ex is not None:
+            if clock is not None:
+                clock.start("robustness")
+            self._steal()
         for kind, phase in (("rs", "robustness"), ("rp", "performance")):
             if clock is not None:
                 clock.start(phase)
             for t in self._tasks:
                 if t[0] == kind or (kind == "rs" and isinstance(t[0], tuple)):
-                    out[t] = self._run(t) if self._ex is None else self._futs[t].result()
+                    out[t] = self._value(t)
         for t in self._tasks:
             if t[0] == "wc":
-                self.worst_case[t[1]] = (self._run(t) if self._ex is None
-                                         else self._futs[t].result())
+                self.worst_case[t[1]] = self._value(t)
         for t, v in out.items():
             if isinstance(t[0], tuple):
                 self.per_parameter.setdefault(t[1], {})[t[0][1]] = v
@@ -226,6 +221,26 @@ class MuPhase:
             if err is not None:
                 errors[f"robust_performance.{name}"] = err
         return rs, samples, perf
+
+    def _steal(self) -> None:
+        """Run here the analyses no worker has started yet, the last submitted first, until
+        none is left: this process's core would otherwise idle while the workers finish.
+        The task is the same call a worker makes (same arrays), so the numbers are the same
+        wherever it runs."""
+        while True:
+            for t in reversed(self._tasks):
+                # cancel() is also True for a future cancelled before: skip those taken
+                if t not in self._stolen and self._futs[t].cancel():
+                    self._stolen[t] = self._run(t)
+                    self._done_at[t] = time.perf_counter()
+                    break
+            else:
+                return
+
+    def _value(self, t):
+        if self._ex is None:
+            return self._run(t)
+        return self._stolen[t] if t in self._stolen else self._futs[t].result()
 
     @property
     def timings(self) -> dict:

@@ -14,8 +14,6 @@ from pathlib import Path
 
 from .._cli_common import Parser, run
 from ..errors import ConfigError
-from .run import run_sweep
-from .spec import load_sweep
 
 __all__ = ["add_sweep_parser", "main"]
 
@@ -46,6 +44,10 @@ def _cmd_sweep(args) -> int:
                           "as tcp://HOST:8786")
     if args.workers is not None and args.workers < 0:
         raise ConfigError("--workers", args.workers, "must be an integer >= 0 (0: serial)")
+    # here, not at the top: `smartbeam --help` (and `smartbeam run`'s start) stays light
+    from .run import run_sweep
+    from .spec import load_sweep
+
     spec = load_sweep(args.sweep)
     out = Path(args.output) if args.output else default_output(args.sweep)
     where = (f"scheduler {args.scheduler}" if args.scheduler else "this process"
