@@ -270,7 +270,6 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         weight = weight_recipe(study, model)
         clock.start("design")
         designs = design_controllers(study, P, up, errors, weight)
-        limits = performance_limits(study, P, model)
         outcomes = {name: closed_loop_outcome(name, K, P, err)
                     for name, (K, err) in designs["controllers"].items()}
         # DVF on collocated rate sensors is passive: stable for every positive M, D, K, so
@@ -278,7 +277,9 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
         analysed = {name: _held_K(o) for name, o in outcomes.items()
                     if _held_K(o) is not None and o.stable and name != "DVF"}
         mu.submit(up, analysed, weight, study.analysis, worst_case=study.musyn.enabled)
-        # while the mu-analyses run in the workers: frequency curves, simulations, spillover
+        # while the mu-analyses run in the workers: what no controller can do, frequency
+        # curves, simulations, spillover
+        limits = performance_limits(study, P, model)
         clock.start("simulation")
         sens = {name: sensitivity_curves(P, _held_K(o), weight, study)
                 for name, o in outcomes.items() if _held_K(o) is not None and o.stable}
