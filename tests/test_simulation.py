@@ -283,3 +283,53 @@ def test_peak_and_rms_reject_unknown_histories(model):
         r.peak("speed")
     with pytest.raises(ValueError):
         r.tip[0] = 1.0
+
+
+@pytest.mark.parametrize("force", [1.0, 70.0])        # unsaturated; saturated (chunk stepped)
+def test_modal_chunks_agree_with_stepping(model, plant1, K2, monkeypatch, force):
+    """The modal fast path of the unsaturated loop against the plain step-by-step loop, over
+    several chunks, with a load and sensor noise; to round-off times the condition number of
+    the closed loop's eigenvectors."""
+    from smartbeam.simulation import _engine
+
+    kw = dict(controller=K2, plant=plant1, t_end=0.5, dt=1e-4, voltage_limit=500.0,
+              sensor_noise=sb.WhiteNoise(seed=2))
+    calls = {"modal": 0, "conds": []}
+    modal_form, linear_chunk = _engine.modal_form, _engine._linear_chunk
+
+    def spy_form(d):
+        mf = modal_form(d)
+        calls["conds"].append(np.linalg.cond(mf.V) if mf is not None else np.inf)
+        return mf
+
+    def spy_chunk(*a):
+        ok = linear_chunk(*a)
+        calls["modal"] += ok
+        return ok
+
+    monkeypatch.setattr(_engine, "modal_form", spy_form)
+    monkeypatch.setattr(_engine, "_linear_chunk", spy_chunk)
+    fast = sb.simulate(model, sb.Impulse(force=force), **kw)
+    monkeypatch.setattr(_engine, "MODAL", False)
+    slow = sb.simulate(model, sb.Impulse(force=force), **kw)
+    n_chunks = -(-fast.time.size // _engine.CHUNK)
+    assert n_chunks >= 3
+    # saturation in the first chunk: that chunk is stepped, the quiet later ones are modal
+    assert calls["modal"] == (n_chunks if force == 1.0 else n_chunks - 1)
+    assert (force == 70.0) == (fast.saturated_fraction > 0)
+    tol = 100 * max(calls["conds"]) * np.finfo(float).eps
+    for name in ("tip", "voltage", "voltage_command"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert_allclose(a, b, rtol=0, atol=tol * np.abs(b).max())
+
+
+def test_modal_path_declines_an_unstable_or_defective_loop(monkeypatch):
+    from types import SimpleNamespace
+
+    from smartbeam.simulation import _engine
+
+    d = SimpleNamespace(N=2, ny=1, nu=1)          # what modal_form reads before A_cl
+    for Acl in ([[1.01, 0.0], [0.0, 0.5]],        # unstable sampled loop
+                [[0.5, 1.0], [0.0, 0.5]]):        # defective: no eigenvector basis
+        monkeypatch.setattr(_engine, "closed_loop_matrix", lambda _, A=Acl: np.array(A))
+        assert _engine.modal_form(d) is None

@@ -16,6 +16,15 @@ and the clip. M has O(n) plant entries (2x2 blocks and the nu actuator columns),
 controller's (O(n_K) in modal form) and (ny + nu) dense rows. The loads' modal forces, their
 state increments l_k and the outputs (node displacements, energies) are computed per chunk of
 samples with matrix products.
+
+While no command reaches the limit the loop is linear, s_{k+1} = A_cl s_k + f_k with the
+closed-loop matrix A_cl (:func:`closed_loop_matrix`) and f_k the load and noise terms. A
+chunk is then first computed in the modal coordinates of A_cl, one first-order recursion
+w_{k+1} = lambda w_k + g_k per eigenvalue in compiled code (``scipy.signal.lfilter``), about
+ten times faster than stepping; if any command of the chunk exceeds the limit, the chunk is
+stepped instead (from its first sample, which is exact either way). The modal path is used
+only for a stable, diagonalizable A_cl with a well-conditioned eigenvector matrix
+(:data:`MAX_COND`), where it agrees with stepping to round-off times that condition number.
 """
 
 from __future__ import annotations
@@ -32,6 +41,10 @@ __all__ = ["Discrete", "build", "run", "closed_loop_matrix"]
 
 CHUNK = 2048
 BLOWUP = 1e100
+#: eigenvector-matrix condition number above which chunks are always stepped
+MAX_COND = 1e6
+#: set False to step every chunk (tests compare the two paths)
+MODAL = True
 
 try:                                   # the C kernel behind ``csr_array @ vector``
     from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
@@ -106,6 +119,79 @@ def closed_loop_matrix(d: Discrete) -> np.ndarray:
     return M[:, :N] + M[:, N:N + ny] @ d.Cy + M[:, N + ny + nu:] @ d.Cu
 
 
+@dataclass(frozen=True, eq=False)
+class _Modal:
+    """A_cl = V diag(lam) V^{-1}, one eigenvalue of each complex-conjugate pair kept (its
+    column of V doubled, so that s = Re(V w)), and the map of the noise e_k into f_k."""
+
+    lam: np.ndarray          # (m,) the real eigenvalues and those with Im > 0
+    V: np.ndarray            # (N, m)
+    Vinv: np.ndarray         # (m, N): the matching rows of V^{-1}
+    Bn: np.ndarray           # (N, ny): f_k = Bn e_k + l_k
+
+
+def modal_form(d: Discrete) -> _Modal | None:
+    """The modal form of the unsaturated loop, or None where it would not be accurate
+    (unstable or marginal A_cl, ill-conditioned or defective eigenvectors)."""
+    if not MODAL or d.N == 0:
+        return None
+    Acl = closed_loop_matrix(d)
+    with np.errstate(all="ignore"):
+        lam, V = np.linalg.eig(Acl)
+        if not np.all(np.isfinite(lam)) or np.abs(lam).max() >= 1.0:
+            return None
+        if np.linalg.cond(V) > MAX_COND:
+            return None
+        Vinv = np.linalg.inv(V)
+    # eig of a real matrix returns exact conjugate pairs: keep Im >= 0 (with real ones)
+    keep = lam.imag >= 0
+    if 2 * int(np.sum(lam.imag > 0)) + int(np.sum(lam.imag == 0)) != lam.size:
+        return None
+    scale = np.where(lam.imag[keep] > 0, 2.0, 1.0)
+    N, ny, nu = d.N, d.ny, d.nu
+    M = d.M[:N].toarray()
+    Bn = M[:, N:N + ny] + M[:, N + ny + nu:] @ d.Dk
+    return _Modal(lam[keep], np.ascontiguousarray(V[:, keep] * scale), Vinv[keep], Bn)
+
+
+def _linear_chunk(d, mf: _Modal, Z, rows, last, e, limit) -> bool:
+    """Rows 1..nl of Z by the modal recursion, if no command of rows 0..rows-1 exceeds
+    ``limit`` (then also V = U); False (Z untouched) otherwise. ``e``: the noise of rows
+    1..nl (None: none)."""
+    from scipy.signal import lfilter
+
+    N, ny, nu = d.N, d.ny, d.nu
+    iu, iv = N + ny, N + ny + nu
+    nl = rows - 1 if last else rows
+    if nl == 0:
+        return False
+    s0 = Z[0, :N]
+    e0 = Z[0, N:iu] - d.Cy @ s0
+    E = np.zeros((nl, ny))
+    E[0] = e0
+    if e is not None and nl > 1:
+        E[1:] = e[:nl - 1]
+    F = E @ mf.Bn.T + Z[1:nl + 1, :N]                 # f_0 .. f_{nl-1} (loads in Z's rows)
+    Ft = np.ascontiguousarray(F.T)
+    g = (mf.Vinv.real @ Ft) + 1j * (mf.Vinv.imag @ Ft)   # (m, nl): one row per mode
+    w0 = mf.Vinv @ s0
+    W = np.empty_like(g)
+    for i, lam in enumerate(mf.lam):
+        W[i] = lfilter([1.0], [1.0, -lam], g[i], zi=[lam * w0[i]])[0]
+    S = (mf.V.real @ W.real - mf.V.imag @ W.imag).T     # Re(V W), real products only
+    En = np.zeros((nl, ny)) if e is None else e[:nl]  # noise of rows 1..nl
+    Y = S @ d.Cy.T + En
+    U = S @ d.Cu.T + En @ d.Dk.T
+    Uc = np.vstack([Z[0, iu:iv], U[:rows - 1]])        # commands of rows 0..rows-1
+    if not np.all(np.abs(Uc) <= limit):
+        return False
+    Z[1:nl + 1, :N] = S
+    Z[1:nl + 1, N:iu] = Y
+    Z[1:nl + 1, iu:iv] = U
+    Z[:rows, iv:] = Uc
+    return True
+
+
 def _steps(d, Z, rows, last, lo, hi):
     """Rows 1..rows of Z from row 0 (rows 1.. hold the load/noise terms on entry); ``last``:
     the chunk's final row is the run's last sample (not stepped)."""
@@ -167,6 +253,7 @@ def run(d: Discrete, s0, signals, Fm, noise, n_steps, limit, Wdiss, omega, gam, 
     Z[0, N:N + ny] = d.Cy @ Z[0, :N] + (noise[0] if noise is not None else 0.0)
     Z[0, N + ny:N + ny + nu] = d.Cu[:, Np:] @ Z[0, Np:N] + d.Dk @ Z[0, N:N + ny]
     Cyp = d.Cy[:, :Np]
+    mf = modal_form(d)
     t0 = _time.perf_counter()
     bad_at = None
     for k0 in range(0, n_t, CHUNK):
@@ -186,7 +273,9 @@ def run(d: Discrete, s0, signals, Fm, noise, n_steps, limit, Wdiss, omega, gam, 
         inc[:, N:N + ny] = dy
         inc[:, N + ny:N + ny + nu] = dy @ d.Dk.T
         with np.errstate(over="ignore", invalid="ignore"):
-            _steps(d, Z, rows, last, -limit, limit)
+            e = None if noise is None else noise[k0 + 1:k0 + 1 + nl]
+            if mf is None or not _linear_chunk(d, mf, Z, rows, last, e, limit):
+                _steps(d, Z, rows, last, -limit, limit)
             X = Z[:rows, :Np]
             Y = Z[:rows, N:N + ny + nu]
             bad = _first_bad(X, Y, Z[:rows, Np:N] if d.nK else X)
