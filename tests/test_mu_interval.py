@@ -134,3 +134,70 @@ def test_mu_response_guaranteed_on_a_resonance():
                        certify=True)
     exact = 1.0 / (0.02 * np.sqrt(1 - 0.01**2))
     assert r.guaranteed and exact <= r.certified_level <= 1.03 * exact
+
+
+def _random_loop(rng, nx=6, n=3):
+    A = rng.standard_normal((nx, nx))
+    A -= (np.abs(np.linalg.eigvals(A).real).max() + 0.3) * np.eye(nx)
+    return (A, rng.standard_normal((nx, n)), rng.standard_normal((n, nx)),
+            0.1 * rng.standard_normal((n, n)))
+
+
+def _scalings(rng, n, spread):
+    """Hermitian positive definite D (eigenvalues spread over ``spread`` decades), small G."""
+    Q, _ = np.linalg.qr(rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n)))
+    D = (Q * np.logspace(-spread, 0, n)) @ Q.conj().T
+    H = rng.standard_normal((n, n)) + 1j * rng.standard_normal((n, n))
+    return sb.MuScalings(D, D, 0.05 * (H + H.conj().T))
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_window_test_is_sound(seed):
+    """Where _negative_on says the LMI is negative on a window, it is at 1,000 random
+    frequencies of that window (checked directly)."""
+    from smartbeam.robust.mu_interval import _negative_on
+    from smartbeam.systems._ss import as_arrays
+
+    rng = np.random.default_rng(seed)
+    s = as_arrays(_random_loop(rng))
+    sc = _scalings(rng, 3, spread=6)
+    M = freqresp(s, np.geomspace(0.01, 100, 200))
+    peak = max(np.sqrt(max(np.linalg.eigvals(np.linalg.solve(sc.D_right, sc.lmi(M[..., k], 0.0)
+                                                             )).real.max(), 0))
+               for k in range(M.shape[-1]))
+    beta = 1.3 * peak + 1e-3
+    proved = 0
+    for x in rng.uniform(0.05, 20.0, 12):
+        for h in (1e-3, 1e-2, 1e-1):
+            if _negative_on(s, sc, beta, float(x), h):
+                proved += 1
+                pts = rng.uniform(x - h, x + h, 1000)
+                G = freqresp(s, pts)
+                assert max(_lam_max(sc, G[..., k], beta) for k in range(pts.size)) < 0
+    assert proved > 0
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pencil_misses_no_sign_change(seed):
+    """Every change of the LMI's inertia on a fine grid has a possible crossing of the
+    pencil (built in the frame that removes D by congruence) in that grid cell."""
+    import scipy.linalg as sla
+
+    from smartbeam.robust.mu_interval import _crossings
+    from smartbeam.systems._ss import as_arrays
+
+    rng = np.random.default_rng(10 + seed)
+    s = as_arrays(_random_loop(rng))
+    sc = _scalings(rng, 3, spread=4)
+    w = np.geomspace(0.01, 100, 3000)
+    G = freqresp(s, w)
+    lam1 = np.array([_lam_max(sc, G[..., k], 1.0) for k in range(w.size)])
+    # lam(beta) = lam(1) + 1 - beta^2: at beta^2 = median + 1 the LMI changes inertia
+    beta = float(np.sqrt(np.median(lam1) + 1.0))
+    npos = np.array([np.sum(sla.eigh(sc.lmi(G[..., k], beta), sc.D_right,
+                                     eigvals_only=True) > 0) for k in range(w.size)])
+    cells = np.flatnonzero(np.diff(npos) != 0)
+    assert cells.size > 0
+    ws, acc = _crossings(s, sc, beta)
+    for k in cells:
+        assert np.any((ws >= w[k] - acc) & (ws <= w[k + 1] + acc)), (w[k], w[k + 1])

@@ -7,8 +7,8 @@ at the peaks, plus 0 and infinity). Between them a real-parameter mu can peak un
 narrow spike or a discontinuity; docs/mu.md). With ``certify=True`` the sweep's peak is
 followed by :func:`~smartbeam.robust.mu_interval.certify_axis`, which covers
 :math:`[0, \infty]` with interval certificates (KYP pencils): first at the sweep's peak times
-``1.02``, then, if that cover is incomplete (typically next to a real-mu kink), at the levels
-``1.25``, ``2`` and ``4`` times the peak. The first complete cover is the guarantee
+``1.05``, then, if that cover is incomplete (typically next to a real-mu kink), at the levels
+``1.1``, ``1.25``, ``2`` and ``4`` times the peak. The first complete cover is the guarantee
 :math:`\mu(M(j\omega)) \le` ``level`` for every :math:`\omega`. Each cover is bounded by a
 count of intervals, so the answer does not depend on the machine's load; a cover stopped by
 its (safety-net) time limit ends the attempt with ``guaranteed = False`` instead of trying a
@@ -26,7 +26,7 @@ from .mu_interval import AxisCertificate, certify_axis
 __all__ = ["Guarantee", "GRID_ONLY", "grid_only", "whole_axis", "LEVEL_FACTORS"]
 
 #: the levels tried, as multiples of the sweep's peak upper bound
-LEVEL_FACTORS = (1.02, 1.25, 2.0, 4.0)
+LEVEL_FACTORS = (1.02, 1.05, 1.1, 1.25, 2.0, 4.0)
 
 GRID_ONLY = ("certified at the evaluated frequencies only (the grid, its refinements, 0 and "
              "infinity); pass certify=True for a whole-axis cover by interval certificates")
@@ -59,7 +59,7 @@ def grid_only() -> Guarantee:
     return Guarantee(False, math.nan, GRID_ONLY)
 
 
-def whole_axis(sys, blocks, peak: float, *, rtol: float = 1e-3, max_intervals: int = 400,
+def whole_axis(sys, blocks, peak: float, *, rtol: float = 1e-3, max_intervals: int = 300,
                max_time: float = 300.0) -> Guarantee:
     """Certify ``mu <= f * peak`` on the whole axis for the first f of :data:`LEVEL_FACTORS`
     whose cover completes (``max_intervals`` intervals per cover at most).

@@ -73,6 +73,8 @@ G_SHRINK = (0.0, 1e-4, 1e-3, 1e-2, 0.1, 0.3)
 D_MIX = (0.3, 0.1, 1e-2, 1e-3, 1e-4)
 #: margin kept by a shrunk G (relative to level**2)
 MARGIN = 1e-3
+#: most sub-windows :func:`_no_crossing_near` checks before it keeps a possible crossing
+MAX_SPLITS = 256
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,16 +107,29 @@ class AxisCertificate:
 
 
 def _pencil(s, sc: MuScalings, beta: float):
+    """The KYP pencil of the LMI, built in the congruence-scaled frame of
+    :func:`_negative_on` when both D are positive definite (same crossings; a nearly
+    singular D, common at the D-G optimum, otherwise makes every eigenvalue near the axis
+    ill-conditioned)."""
     A, B, C, D = s.A, s.B, s.C, s.D
+    roots = _half_powers(sc)
+    if roots is not None:
+        L, Ri = roots
+        B, C, D = B @ Ri, L @ C, L @ D @ Ri
+        G = Ri @ sc.G @ np.linalg.inv(L)
+        Dl, Dr = np.eye(L.shape[0]), np.eye(Ri.shape[0])
+    else:
+        G, Dl, Dr = sc.G, sc.D_left, sc.D_right
     nx, n = A.shape[0], B.shape[1]
-    Pi = np.block([[sc.D_left, -1j * sc.G.conj().T], [1j * sc.G, -beta**2 * sc.D_right]])
+    Pi = np.block([[Dl, -1j * G.conj().T], [1j * G, -beta**2 * Dr]])
     Cc = np.vstack([C, np.zeros((n, nx))])
     Dc = np.vstack([D, np.eye(n)])
-    Q = Cc.T @ Pi @ Cc
-    S = Cc.T @ Pi @ Dc
-    R = Dc.T @ Pi @ Dc
+    Cch, Dch = Cc.conj().T, Dc.conj().T       # complex in the scaled frame
+    Q = Cch @ Pi @ Cc
+    S = Cch @ Pi @ Dc
+    R = Dch @ Pi @ Dc
     Z = np.zeros((nx, nx))
-    big = np.block([[A, Z, B], [-Q, -A.T, -S], [S.conj().T, B.T, R]])
+    big = np.block([[A, Z, B], [-Q, -A.conj().T, -S], [S.conj().T, B.conj().T, R]])
     E = np.zeros_like(big, dtype=float)
     E[:2 * nx, :2 * nx] = np.eye(2 * nx)
     return big, E, R
@@ -227,30 +242,79 @@ def _no_crossing_near(s, sc: MuScalings, beta: float, x: float, tol: float) -> b
     r"""Whether the LMI provably stays negative definite on :math:`[x - tol, x + tol]`.
 
     A pencil eigenvalue at :math:`jx` can be spurious (an uncontrollable or unobservable
-    mode of the realization, e.g. a pole-zero pair at :math:`s = 0`). It is dropped when
-    :math:`\lambda_{\max}(\Phi(x))` plus a Lipschitz bound of :math:`\Phi` times ``tol``
-    is still negative: :math:`\|d\Phi/d\omega\| \le 2\|M'\| (\|D_\ell\|\|M\| + \|G\|)`
-    with :math:`\|M'\| \le \|C\|\|B\| / \sigma_{\min}(j\omega I - A)^2`, against
-    :math:`\lambda_{\min}(D_r)` for the generalized eigenvalue.
+    mode of the realization, e.g. a pole-zero pair at :math:`s = 0`, or an ill-conditioned
+    pair next to the axis). It is dropped when every piece of the window passes
+    :func:`_negative_on`: the window is halved where the bound is too coarse, up to
+    :data:`MAX_SPLITS` pieces (a count, so the answer does not depend on the machine).
+    """
+    pieces, checked = [(float(x), float(tol))], 0
+    while pieces:
+        c, h = pieces.pop()
+        checked += 1
+        if checked > MAX_SPLITS:
+            return False
+        verdict = _negative_on(s, sc, beta, c, h)
+        if verdict is None:            # positive (or not definite) at c: a real crossing
+            return False
+        if not verdict:
+            pieces += [(c - 0.5 * h, 0.5 * h), (c + 0.5 * h, 0.5 * h)]
+    return True
+
+
+def _negative_on(s, sc: MuScalings, beta: float, x: float, tol: float) -> bool | None:
+    r"""True if the LMI is provably negative definite on :math:`[x - tol, x + tol]`; False
+    if the bound is too coarse to tell; None if it is not negative at ``x`` itself.
+
+    In the scaled frame :math:`\hat M = D_\ell^{1/2} M D_r^{-1/2}`,
+    :math:`\hat G = D_r^{-1/2} G D_\ell^{-1/2}` the LMI is
+    :math:`\Psi = \hat M^*\hat M + j(\hat G\hat M - \hat M^*\hat G^*) - \beta^2 I`
+    (congruent to :math:`\Phi`), whose largest eigenvalue at ``x`` is ``lam``. With the
+    resolvent :math:`R(x) = (jxI - A)^{-1}`, :math:`\hat M' = -j\hat C R^2\hat B` and
+    :math:`\|R(x')\| \le \|R(x)\|/(1 - h\|R(x)\|)` for :math:`|x' - x| \le h`, so on the
+    window :math:`\|\hat M'\| \le d_1 = \|\hat C R\|\|R\hat B\| f^2` and
+    :math:`\|\hat G\hat M'\| \le \|\hat G\hat C R\|\|R\hat B\| f^2`,
+    :math:`f = 1/(1 - h\|R\|)`; ``lam`` plus ``tol`` times the resulting bound of
+    :math:`\|d\Psi/d\omega\|` (plus round-off) must be negative.
     """
     M = freqresp(s, [x])[..., 0]
     lam = _lam_max(sc, M, beta)
     if not lam < 0:
-        return False
-    smin = np.linalg.svd(1j * x * np.eye(s.A.shape[0]) - s.A, compute_uv=False)[-1] - tol
-    if smin <= 0:
-        return False
+        return None
+    roots = _half_powers(sc)
+    if roots is None:
+        return None
+    L, Ri = roots
+    Rx = np.linalg.inv(1j * x * np.eye(s.A.shape[0]) - s.A)
     nrm = np.linalg.norm
-    dM = nrm(s.C, 2) * nrm(s.B, 2) / smin**2
-    L = 2.0 * dM * (nrm(sc.D_left, 2) * (nrm(M, 2) + dM * tol) + nrm(sc.G, 2))
-    dr = float(np.linalg.eigvalsh(sc.D_right)[0])
-    if dr <= 0:
+    r = nrm(Rx, 2)
+    if tol * r >= 0.5:
         return False
+    f2 = 1.0 / (1.0 - tol * r) ** 2
+    CR = (L @ s.C) @ Rx
+    RB = Rx @ (s.B @ Ri)
+    Gh = Ri @ sc.G @ np.linalg.inv(L)
+    rb = nrm(RB, 2)
+    d1 = nrm(CR, 2) * rb * f2
+    gd = nrm(Gh @ CR, 2) * rb * f2
+    Mh = L @ M @ Ri
+    n0 = nrm(Mh, 2) + tol * d1
     # round-off of lambda_max itself (a true crossing computes as +-err, never "negative")
-    size = (nrm(sc.D_left, 2) * nrm(M, 2) ** 2 + 2 * nrm(sc.G, 2) * nrm(M, 2)
-            + beta**2 * nrm(sc.D_right, 2))
-    err = 1e3 * np.finfo(float).eps * size / dr + 1e-9 * beta**2
-    return lam + L * tol / dr + err < 0
+    err = (1e3 * np.finfo(float).eps * (n0**2 + 2 * nrm(Gh, 2) * n0 + beta**2)
+           + 1e-9 * beta**2)
+    if not lam + err < 0:           # zero to round-off at x: no smaller window can help
+        return None
+    return bool(lam + 2.0 * tol * (n0 * d1 + gd) + err < 0)
+
+
+def _half_powers(sc: MuScalings):
+    """(D_left^{1/2}, D_right^{-1/2}), or None if a D is not positive definite."""
+    out = []
+    for D, p in ((sc.D_left, 0.5), (sc.D_right, -0.5)):
+        w, V = np.linalg.eigh(0.5 * (D + D.conj().T))
+        if not w[0] > 0:
+            return None
+        out.append((V * w**p) @ V.conj().T)
+    return tuple(out)
 
 
 def _lmi_at_infinity(s, sc: MuScalings, beta: float) -> float:
