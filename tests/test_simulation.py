@@ -289,7 +289,7 @@ def test_peak_and_rms_reject_unknown_histories(model):
 def test_modal_chunks_agree_with_stepping(model, plant1, K2, monkeypatch, force):
     """The modal fast path of the unsaturated loop against the plain step-by-step loop, over
     several chunks, with a load and sensor noise; to round-off times the condition number of
-    the closed loop's eigenvectors."""
+    the closed loop's eigenvectors, accumulated over the steps."""
     from smartbeam.simulation import _engine
 
     kw = dict(controller=K2, plant=plant1, t_end=0.5, dt=1e-4, voltage_limit=500.0,
@@ -310,6 +310,11 @@ def test_modal_chunks_agree_with_stepping(model, plant1, K2, monkeypatch, force)
     monkeypatch.setattr(_engine, "modal_form", spy_form)
     monkeypatch.setattr(_engine, "_linear_chunk", spy_chunk)
     fast = sb.simulate(model, sb.Impulse(force=force), **kw)
+    assert len(calls["conds"]) == 1 and np.isfinite(calls["conds"][0])   # modal form taken
+    # each step rounds once per mode, amplified by cond(V); the errors of both paths
+    # accumulate over the run at most linearly in its number of steps
+    tol = calls["conds"][0] * np.finfo(float).eps * fast.time.size
+    assert tol < 1e-9
     monkeypatch.setattr(_engine, "MODAL", False)
     slow = sb.simulate(model, sb.Impulse(force=force), **kw)
     n_chunks = -(-fast.time.size // _engine.CHUNK)
@@ -317,7 +322,6 @@ def test_modal_chunks_agree_with_stepping(model, plant1, K2, monkeypatch, force)
     # saturation in the first chunk: that chunk is stepped, the quiet later ones are modal
     assert calls["modal"] == (n_chunks if force == 1.0 else n_chunks - 1)
     assert (force == 70.0) == (fast.saturated_fraction > 0)
-    tol = 100 * max(calls["conds"]) * np.finfo(float).eps
     for name in ("tip", "voltage", "voltage_command"):
         a, b = getattr(fast, name), getattr(slow, name)
         assert_allclose(a, b, rtol=0, atol=tol * np.abs(b).max())
