@@ -155,12 +155,13 @@ def _scalings(rng, n, spread):
 def test_window_test_is_sound(seed):
     """Where _negative_on says the LMI is negative on a window, it is at 1,000 random
     frequencies of that window (checked directly)."""
-    from smartbeam.robust.mu_interval import _negative_on
+    from smartbeam.robust.mu_interval import _negative_on, _scaled_frame
     from smartbeam.systems._ss import as_arrays
 
     rng = np.random.default_rng(seed)
     s = as_arrays(_random_loop(rng))
     sc = _scalings(rng, 3, spread=6)
+    frame = _scaled_frame(s, sc)
     M = freqresp(s, np.geomspace(0.01, 100, 200))
     peak = max(np.sqrt(max(np.linalg.eigvals(np.linalg.solve(sc.D_right, sc.lmi(M[..., k], 0.0)
                                                              )).real.max(), 0))
@@ -169,7 +170,7 @@ def test_window_test_is_sound(seed):
     proved = 0
     for x in rng.uniform(0.05, 20.0, 12):
         for h in (1e-3, 1e-2, 1e-1):
-            if _negative_on(s, sc, beta, float(x), h):
+            if _negative_on(s, sc, frame, beta, float(x), h):
                 proved += 1
                 pts = rng.uniform(x - h, x + h, 1000)
                 G = freqresp(s, pts)

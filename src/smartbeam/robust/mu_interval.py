@@ -112,12 +112,10 @@ def _pencil(s, sc: MuScalings, beta: float):
     singular D, common at the D-G optimum, otherwise makes every eigenvalue near the axis
     ill-conditioned)."""
     A, B, C, D = s.A, s.B, s.C, s.D
-    roots = _half_powers(sc)
-    if roots is not None:
-        L, Ri = roots
-        B, C, D = B @ Ri, L @ C, L @ D @ Ri
-        G = Ri @ sc.G @ np.linalg.inv(L)
-        Dl, Dr = np.eye(L.shape[0]), np.eye(Ri.shape[0])
+    frame = _scaled_frame(s, sc)
+    if frame is not None:
+        B, C, D, G = frame.B, frame.C, frame.D, frame.G
+        Dl, Dr = np.eye(C.shape[0]), np.eye(B.shape[1])
     else:
         G, Dl, Dr = sc.G, sc.D_left, sc.D_right
     nx, n = A.shape[0], B.shape[1]
@@ -247,13 +245,16 @@ def _no_crossing_near(s, sc: MuScalings, beta: float, x: float, tol: float) -> b
     :func:`_negative_on`: the window is halved where the bound is too coarse, up to
     :data:`MAX_SPLITS` pieces (a count, so the answer does not depend on the machine).
     """
+    frame = _scaled_frame(s, sc)
+    if frame is None:
+        return False
     pieces, checked = [(float(x), float(tol))], 0
     while pieces:
         c, h = pieces.pop()
         checked += 1
         if checked > MAX_SPLITS:
             return False
-        verdict = _negative_on(s, sc, beta, c, h)
+        verdict = _negative_on(s, sc, frame, beta, c, h)
         if verdict is None:            # positive (or not definite) at c: a real crossing
             return False
         if not verdict:
@@ -261,14 +262,16 @@ def _no_crossing_near(s, sc: MuScalings, beta: float, x: float, tol: float) -> b
     return True
 
 
-def _negative_on(s, sc: MuScalings, beta: float, x: float, tol: float) -> bool | None:
+def _negative_on(s, sc: MuScalings, frame, beta: float, x: float, tol: float
+                 ) -> bool | None:
     r"""True if the LMI is provably negative definite on :math:`[x - tol, x + tol]`; False
     if the bound is too coarse to tell; None if it is not negative at ``x`` itself.
 
     In the scaled frame :math:`\hat M = D_\ell^{1/2} M D_r^{-1/2}`,
     :math:`\hat G = D_r^{-1/2} G D_\ell^{-1/2}` the LMI is
     :math:`\Psi = \hat M^*\hat M + j(\hat G\hat M - \hat M^*\hat G^*) - \beta^2 I`
-    (congruent to :math:`\Phi`), whose largest eigenvalue at ``x`` is ``lam``. With the
+    (congruent to :math:`\Phi`; ``frame`` from :func:`_scaled_frame`), whose largest
+    eigenvalue at ``x`` is ``lam``. With the
     resolvent :math:`R(x) = (jxI - A)^{-1}`, :math:`\hat M' = -j\hat C R^2\hat B` and
     :math:`\|R(x')\| \le \|R(x)\|/(1 - h\|R(x)\|)` for :math:`|x' - x| \le h`, so on the
     window :math:`\|\hat M'\| \le d_1 = \|\hat C R\|\|R\hat B\| f^2` and
@@ -280,41 +283,50 @@ def _negative_on(s, sc: MuScalings, beta: float, x: float, tol: float) -> bool |
     lam = _lam_max(sc, M, beta)
     if not lam < 0:
         return None
-    roots = _half_powers(sc)
-    if roots is None:
-        return None
-    L, Ri = roots
     Rx = np.linalg.inv(1j * x * np.eye(s.A.shape[0]) - s.A)
     nrm = np.linalg.norm
     r = nrm(Rx, 2)
     if tol * r >= 0.5:
         return False
     f2 = 1.0 / (1.0 - tol * r) ** 2
-    CR = (L @ s.C) @ Rx
-    RB = Rx @ (s.B @ Ri)
-    Gh = Ri @ sc.G @ np.linalg.inv(L)
-    rb = nrm(RB, 2)
+    CR = frame.C @ Rx
+    rb = nrm(Rx @ frame.B, 2)
     d1 = nrm(CR, 2) * rb * f2
-    gd = nrm(Gh @ CR, 2) * rb * f2
-    Mh = L @ M @ Ri
-    n0 = nrm(Mh, 2) + tol * d1
+    gd = nrm(frame.G @ CR, 2) * rb * f2
+    n0 = nrm(frame.L @ M @ frame.Ri, 2) + tol * d1
     # round-off of lambda_max itself (a true crossing computes as +-err, never "negative")
-    err = (1e3 * np.finfo(float).eps * (n0**2 + 2 * nrm(Gh, 2) * n0 + beta**2)
+    err = (1e3 * np.finfo(float).eps * (n0**2 + 2 * nrm(frame.G, 2) * n0 + beta**2)
            + 1e-9 * beta**2)
     if not lam + err < 0:           # zero to round-off at x: no smaller window can help
         return None
     return bool(lam + 2.0 * tol * (n0 * d1 + gd) + err < 0)
 
 
-def _half_powers(sc: MuScalings):
-    """(D_left^{1/2}, D_right^{-1/2}), or None if a D is not positive definite."""
-    out = []
-    for D, p in ((sc.D_left, 0.5), (sc.D_right, -0.5)):
+@dataclass(frozen=True, eq=False)
+class _Frame:
+    """The system and G in the congruence-scaled frame: B D_r^{-1/2}, D_l^{1/2} C,
+    D_l^{1/2} D D_r^{-1/2}, D_r^{-1/2} G D_l^{-1/2}, and the two half powers."""
+
+    B: np.ndarray
+    C: np.ndarray
+    D: np.ndarray
+    G: np.ndarray
+    L: np.ndarray        # D_left^{1/2}
+    Ri: np.ndarray       # D_right^{-1/2}
+
+
+def _scaled_frame(s, sc: MuScalings) -> _Frame | None:
+    """The scaled frame of ``sc``, or None if a D is not positive definite."""
+    roots = []
+    for D in (sc.D_left, sc.D_right):
         w, V = np.linalg.eigh(0.5 * (D + D.conj().T))
         if not w[0] > 0:
             return None
-        out.append((V * w**p) @ V.conj().T)
-    return tuple(out)
+        roots.append((V, w))
+    (Vl, wl), (Vr, wr) = roots
+    L, Li = (Vl * np.sqrt(wl)) @ Vl.conj().T, (Vl / np.sqrt(wl)) @ Vl.conj().T
+    Ri = (Vr / np.sqrt(wr)) @ Vr.conj().T
+    return _Frame(s.B @ Ri, L @ s.C, L @ s.D @ Ri, Ri @ sc.G @ Li, L, Ri)
 
 
 def _lmi_at_infinity(s, sc: MuScalings, beta: float) -> float:

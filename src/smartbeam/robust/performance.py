@@ -162,6 +162,15 @@ def weight_parts(weight):
                       "TransferFunction/StateSpace, a number, or a callable w_p(s)")
 
 
+def weight_magnitude(weight):
+    """|w_p(j omega)| as a function of omega (array in, array out), for any weight
+    :func:`weight_parts` takes."""
+    kind, W = weight_parts(weight)
+    if kind == "ss":
+        return lambda w: np.abs(freqresp(W, w)[0, 0])
+    return lambda w: np.abs(np.asarray(W(1j * np.asarray(w)), dtype=complex).reshape(-1))
+
+
 def _sensitivity_plant(up: UncertainPlant):
     """Arrays of [u_Delta; d; u] -> [y_Delta; e; y + d] (see module notes)."""
     s = as_arrays(up)

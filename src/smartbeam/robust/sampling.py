@@ -26,11 +26,11 @@ from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError
 from ..systems._ss import partition
 from ..systems.closed_loop import controller_arrays, stability_tol
-from ..systems.freqresp import Evaluator, freqresp
+from ..systems.freqresp import Evaluator
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import UncertainPlant
 from ._svd import svd
-from .performance import weight_parts
+from .performance import weight_magnitude
 
 __all__ = ["SampledRobustness", "sample_robustness"]
 
@@ -150,17 +150,6 @@ def _grid(poles, n: int = 60) -> np.ndarray:
     return np.geomspace(lo, hi, n)
 
 
-def _weight_response(weight):
-    """|w_p(j w)| as a function of w (None without a weight)."""
-    if weight is None:
-        return None
-
-    kind, W = weight_parts(weight)
-    if kind == "ss":
-        return lambda w: np.abs(freqresp(W, w)[0, 0])
-    return lambda w: np.abs(np.asarray(W(1j * w), dtype=complex).reshape(-1))
-
-
 def _performance(P, K, sensitivity: bool):
     """The closed loop S = (I - G K)^-1 (``sensitivity``) or T_zw as arrays, its frequency
     response evaluator and its poles (the evaluator's: one eigendecomposition, not two)."""
@@ -246,7 +235,7 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
     names = tuple(up.parameter_names)
     _, _, poles0 = _performance(up.nominal, K, False)
     grid = _grid(poles0) if omega is None else np.asarray(omega, float).ravel()
-    wabs = _weight_response(weight)
+    wabs = None if weight is None else weight_magnitude(weight)
     maxre, perf, stable = np.empty(n), np.empty(n), np.empty(n, bool)
     for i, d in enumerate(deltas):
         if time.monotonic() - t0 > max_time:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ..robust.performance import weight_magnitude
 from ..systems._ss import as_arrays, transfer_recipe
 from ..systems.freqresp import freqresp
 from .result import SensitivityCurves
@@ -51,16 +52,7 @@ def sensitivity_curves(P, K, weight, study) -> SensitivityCurves:
     T = np.eye(n)[None] - S
     sS = np.linalg.svd(S, compute_uv=False)
     sT = np.linalg.svd(T, compute_uv=False)
-    wp = np.abs(freqresp(_weight_system(weight), omega)[0, 0])
+    wp = weight_magnitude(weight)(omega)
     return SensitivityCurves(omega=omega, S_max=sS[:, 0], S_min=sS[:, -1], T_max=sT[:, 0],
                              T_min=sT[:, -1], inv_weight=1.0 / wp)
 
-
-def _weight_system(weight):
-    """A SISO weight (TransferFunction, StateSpace, recipe or arrays) as a system
-    :func:`~smartbeam.systems.freqresp.freqresp` takes."""
-    if hasattr(weight, "num") and hasattr(weight, "den") and not hasattr(weight, "A"):
-        import control
-
-        return control.ss(weight)
-    return weight

@@ -109,6 +109,10 @@ def recipe(A, B, C, D, inputs=None, outputs=None, states=None, name=None) -> Sys
                         None if states is None else tuple(states), name)
 
 
+#: what a lazy field may hold instead of its built python-control object
+_RECIPES = (SystemRecipe, TransferRecipe)
+
+
 def transfer_recipe(num, den) -> TransferRecipe:
     """A :class:`TransferRecipe` of the proper SISO transfer function ``num(s) / den(s)``
     (coefficients highest power first).
@@ -138,21 +142,19 @@ def transfer_recipe(num, den) -> TransferRecipe:
     n = den.size - 1
     a = den / den[0]
     b = np.concatenate([np.zeros(den.size - num.size), num / den[0]])
-    D = np.array([[b[0]]])
+    coeffs = (tuple(num.tolist()), tuple(den.tolist()))
+    if n == 0:                                   # a static gain
+        return TransferRecipe(np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)),
+                              np.array([[b[0]]]), *coeffs)
     A = np.zeros((n, n))
-    if n:
-        A[0] = -a[1:]
-        A[1:, :-1] = np.eye(n - 1)
-        _, (scale, _) = matrix_balance(A, permute=False, separate=True)
-        A = A * (1.0 / scale)[:, None] * scale[None, :]
-    else:
-        scale = np.ones(0)
+    A[0] = -a[1:]
+    A[1:, :-1] = np.eye(n - 1)
+    _, (scale, _) = matrix_balance(A, permute=False, separate=True)   # T = diag(scale)
     B = np.zeros((n, 1))
-    C = (b[1:] - b[0] * a[1:])[None, :]
-    if n:
-        B[0, 0] = 1.0 / scale[0]
-        C = C * scale[None, :]
-    return TransferRecipe(A, B, C, D, tuple(num.tolist()), tuple(den.tolist()))
+    B[0, 0] = 1.0 / scale[0]
+    C = (b[1:] - b[0] * a[1:])[None, :] * scale[None, :]
+    return TransferRecipe(A * (1.0 / scale)[:, None] * scale[None, :], B, C,
+                          np.array([[b[0]]]), *coeffs)
 
 
 class LazyStateSpace:
@@ -181,7 +183,7 @@ class LazyStateSpace:
             held = d[self.slot]
         except KeyError:
             raise AttributeError(self.name) from None
-        if isinstance(held, SystemRecipe | TransferRecipe):
+        if isinstance(held, _RECIPES):
             built = _read_only(held.build())
         elif isinstance(held, StateSpaceArrays):
             built = _read_only(to_statespace(held.A, held.B, held.C, held.D))
@@ -209,8 +211,7 @@ def _getstate(self):
     mapping proxies as dicts: :func:`~smartbeam._frozen.thaw`)."""
     d = thaw(self.__dict__)
     for name in type(self)._lazy_fields:
-        if f"_{name}_recipe" in d and isinstance(d[f"_{name}_recipe"],
-                                                  SystemRecipe | TransferRecipe):
+        if f"_{name}_recipe" in d and isinstance(d[f"_{name}_recipe"], _RECIPES):
             d.pop(name, None)
     return d
 
