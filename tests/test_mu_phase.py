@@ -51,9 +51,13 @@ def test_analyses_taken_back_by_the_caller_give_the_workers_numbers():
         phase.submit(up, ctrls, 0.5, study.analysis)
         pooled = phase.results(errors)
         stolen = set(phase._stolen)
+        tasks, pooled_tasks = list(phase._tasks), set(phase._futs)
     assert not errors
-    # 6 analyses, 2 workers: at most 3 are handed out at once, the last ones come back here
-    assert ("rp", "DVF") in stolen and len(stolen) <= 3
+    # 6 analyses, 2 workers: the pool gets one at a time from the front, this process takes
+    # the rest from the back, so what came back is a suffix of the queue and nothing ran twice
+    assert ("rp", "DVF") in stolen and not stolen & pooled_tasks
+    assert stolen | pooled_tasks == set(tasks)
+    assert set(tasks[len(tasks) - len(stolen):]) == stolen
     for name in ctrls:
         assert serial[0][name].margin == pooled[0][name].margin
         assert np.array_equal(serial[0][name].upper, pooled[0][name].upper)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import sys
+import threading
 import time
 from concurrent.futures import ProcessPoolExecutor
 
@@ -135,6 +136,11 @@ class MuPhase:
     has started yet and runs them itself (its core would otherwise idle while the workers
     finish).
 
+    Analyses go to the pool one at a time, when a worker is free (a
+    ``ProcessPoolExecutor`` queues one more call than it has workers, and a queued call can
+    neither be cancelled nor taken back): workers take the queue from the front, the caller
+    from the back.
+
     With ``workers == 1`` (or inside a daemonic process / Dask worker) nothing runs in the
     background: :meth:`results` computes the analyses in order. The numbers are the same
     either way (every iteration is bounded by counts, and the BLAS thread count is the
@@ -147,6 +153,9 @@ class MuPhase:
         self._tasks: list = []
         self._run = None
         self._futs: dict = {}
+        self._queue: list = []          # analyses not yet given to a worker (nor taken back)
+        self._lock = threading.Lock()   # the queue is shared with the pool's result thread
+        self._submit_one = None
         self._stolen: dict = {}
         self._done_at: dict = {}
         self._t_submit = None
@@ -180,11 +189,28 @@ class MuPhase:
         weight = _shippable_weight(weight)
         # what a worker computes, for the analyses this process takes back (_steal)
         self._run = lambda t: _task(t[0], parts, arrays[t[1]], weight, analysis)
-        for t in self._tasks:
-            f = self._ex.submit(_task, t[0], parts, arrays[t[1]], weight, analysis)
-            f.add_done_callback(lambda _f, t=t: self._done_at.__setitem__(
-                t, time.perf_counter()))
+        self._submit_one = lambda t: self._ex.submit(_task, t[0], parts, arrays[t[1]],
+                                                     weight, analysis)
+        self._queue = list(self._tasks)
+        for _ in range(self.workers):
+            self._dispatch()
+
+    def _dispatch(self, done_task=None) -> None:
+        """Give the front of the queue to the pool (after ``done_task``, if any, finished).
+        A task the pool refuses (a broken pool) stays queued: :meth:`_steal` runs it here."""
+        with self._lock:
+            if done_task is not None:
+                self._done_at[done_task] = time.perf_counter()
+            if not self._queue:
+                return
+            t = self._queue[0]
+            try:
+                f = self._submit_one(t)
+            except RuntimeError:         # BrokenProcessPool, or shut down
+                return
+            self._queue.pop(0)
             self._futs[t] = f
+        f.add_done_callback(lambda _f, t=t: self._dispatch(t))
 
     def results(self, errors: dict, clock=None):
         """``(stability, samples, performance)`` dicts keyed by controller name (values are
@@ -223,19 +249,17 @@ class MuPhase:
         return rs, samples, perf
 
     def _steal(self) -> None:
-        """Run here the analyses no worker has started yet, the last submitted first, until
-        none is left: this process's core would otherwise idle while the workers finish.
-        The task is the same call a worker makes (same arrays), so the numbers are the same
-        wherever it runs."""
+        """Run here the analyses no worker has started yet, the last queued first, until none
+        is left: this process's core would otherwise idle while the workers finish. The task
+        is the same call a worker makes (same arrays), so the numbers are the same wherever it
+        runs."""
         while True:
-            for t in reversed(self._tasks):
-                # cancel() is also True for a future cancelled before: skip those taken
-                if t not in self._stolen and self._futs[t].cancel():
-                    self._stolen[t] = self._run(t)
-                    self._done_at[t] = time.perf_counter()
-                    break
-            else:
-                return
+            with self._lock:
+                if not self._queue:
+                    return
+                t = self._queue.pop()
+            self._stolen[t] = self._run(t)
+            self._done_at[t] = time.perf_counter()
 
     def _value(self, t):
         if self._ex is None:
