@@ -10,7 +10,7 @@ from numpy.testing import assert_allclose
 
 import smartbeam as sb
 from smartbeam.robust._mu_barrier import Barrier
-from smartbeam.robust._mu_scalings import lam_max, normalize, param_for
+from smartbeam.robust._mu_scalings import lam_max, lam_max_diag, normalize, param_for
 from smartbeam.robust._mu_upper import UpperState, _cornered, gevp, initial_state, to_full
 from smartbeam.robust._square import square_form
 from smartbeam.robust.mu import solve
@@ -44,6 +44,23 @@ def test_diagonal_newton_system_equals_general_assembly(kinds, seed):
     d2, dec2 = bar.newton_entries(z, 3.0, fac)
     assert_allclose(d1, d2, rtol=1e-9, atol=1e-9 * np.abs(d2).max())
     assert_allclose(dec1, dec2, rtol=1e-7)     # -grad . dz: a sum with cancellation
+
+
+@settings(max_examples=25, deadline=None)
+@given(kinds=KINDS, seed=st.integers(0, 10**6))
+def test_diagonal_lambda_max_equals_the_general_one(kinds, seed):
+    """lam_max_diag (D^-1/2 scaling, no factorization) == lam_max (Cholesky of D) to
+    round-off relative to the scaled matrix's size, and inf when D is not positive."""
+    rng = np.random.default_rng(seed)
+    par = param_for(tuple(k for k, _ in kinds), tuple(n for _, n in kinds), False)
+    M = crandn(rng, par.N, par.N)
+    x = np.abs(rng.standard_normal(par.size)) + 0.1
+    x[par.pD:] = rng.standard_normal(par.pG)
+    d, g = par.diag(x)
+    lam = lam_max(M, *par.mats(x))
+    scale = np.linalg.norm(M, 2) ** 2 * d.max() / d.min() + np.abs(g).max(initial=0) / d.min()
+    assert abs(par.lam(M, x) - lam) <= 1e-12 * scale
+    assert lam_max_diag(M, -d, g) == np.inf
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

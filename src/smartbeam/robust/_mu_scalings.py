@@ -17,7 +17,7 @@ from ._square import Square
 
 #: relative lower bound on D kept by the barrier: D - EPS (tr D / N) I > 0
 EPS = 1e-8
-__all__ = ["EPS", "Param", "param_for", "lam_max", "full_size", "normalize"]
+__all__ = ["EPS", "Param", "param_for", "lam_max", "lam_max_diag", "full_size", "normalize"]
 
 
 class Param:
@@ -82,6 +82,12 @@ class Param:
             else np.zeros(self.N)
         return d, g
 
+    def lam(self, M, x) -> float:
+        """:func:`lam_max` at the scalings of ``x`` (diagonal ones without forming D, G)."""
+        if self.full:
+            return lam_max(M, *self.mats(x))
+        return lam_max_diag(M, *self.diag(x))
+
     def mats(self, x):
         D = np.zeros((self.N, self.N), dtype=complex)
         G = np.zeros((self.N, self.N), dtype=complex)
@@ -136,6 +142,18 @@ def lam_max(M, D, G) -> float:
     A = M.conj().T @ D @ M + 1j * (GM - GM.conj().T)
     Li = sla.solve_triangular(L, np.eye(len(D)), lower=True, check_finite=False)
     H = Li @ A @ Li.conj().T
+    return float(np.linalg.eigvalsh(0.5 * (H + H.conj().T))[-1])
+
+
+def lam_max_diag(M, d, g) -> float:
+    """:func:`lam_max` for diagonal D = diag(d), G = diag(g): with r = d^(-1/2), the
+    eigenvalues of r (M^* D M + j(G M - M^* G)) r (no factorization of D)."""
+    if not d.min() > 0:
+        return np.inf
+    GM = g[:, None] * M
+    A = (M.conj().T * d[None, :]) @ M + 1j * (GM - GM.conj().T)
+    r = 1.0 / np.sqrt(d)
+    H = (r[:, None] * A) * r[None, :]
     return float(np.linalg.eigvalsh(0.5 * (H + H.conj().T))[-1])
 
 

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ._mu_barrier import Barrier, center
-from ._mu_scalings import Param, full_size, lam_max, normalize, param_for
+from ._mu_scalings import Param, full_size, normalize, param_for
 from ._square import Square
 
 #: barrier: first gap S0 b, weight factor MU, centering decrement DEC; next level's gap
@@ -181,7 +181,7 @@ def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
     """
     N = par.N
     x = normalize(par, x0)
-    lam = lam_max(M, *par.mats(x))
+    lam = par.lam(M, x)
     best_lam, best_x, used = lam, x.copy(), 0
     if not np.isfinite(lam):
         return best_lam, best_x, used
@@ -202,12 +202,12 @@ def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
             continue
         y, s = z[:-1], z[-1]
         gap = max((2 * N + 1) / tau, GAPF * abs(s))
-        D, G = par.mats(y)
-        lam = lam_max(M, D, G)
+        lam = par.lam(M, y)
         if lam < best_lam:
             best_lam, best_x = lam, y.copy()
         if b >= prev and not infeasible:          # a Dinkelbach level: converged?
             W = sla.cho_solve((fac[0], True), np.eye(N), check_finite=False)
+            D = par.mats(y)[0]
             slope = np.real(np.sum(W * D.T)) / np.real(np.sum(W * Dk.T))
             if abs(s) + gap < tol * abs(b) * slope or best_lam > prev * (1 - 0.1 * tol):
                 break
@@ -260,7 +260,7 @@ def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
 
     def lam_of(st):
         par = param_for(sq.kinds, sq.sizes, True) if st.full else pd
-        return lam_max(st.scaled(Msq), *par.mats(st.x))
+        return par.lam(st.scaled(Msq), st.x)
 
     def diagonal_from(st):
         lam, x, k = gevp(pd, st.scaled(Msq), st.x, target2=t2, tol=tol,
