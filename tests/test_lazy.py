@@ -148,7 +148,7 @@ s = paper_study(analysis=replace(Analysis(), t_end=0.2, dt=1e-3, samples=8, n_fr
 with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     r = run_study(s, workers=1)
-print('control' in sys.modules, 'matplotlib' in sys.modules)
+print('control' in sys.modules, 'matplotlib' in sys.modules, 'scipy.signal' in sys.modules)
 import control
 print(isinstance(r.weight, control.TransferFunction),
       all(isinstance(o.K, control.StateSpace) for n, o in r.controllers.items() if n != "none"),
@@ -160,9 +160,10 @@ print(repr(float(abs(r.weight(1j * w1)))), repr(float(s.weights.performance_gain
 
 def test_study_builds_no_python_control_object_until_asked():
     """The study computes on arrays (the json run never imports python-control); its
-    documented ``control`` fields (controllers, weight, H-infinity plant) build on access."""
+    documented ``control`` fields (controllers, weight, H-infinity plant) build on access.
+    Nor scipy.signal (0.3 s of imports): the simulations' modal recursion is numpy's."""
     flags, types, mags = _run(STUDY_SCRIPT)
-    assert flags.split() == ["False", "False"]
+    assert flags.split() == ["False", "False", "False"]
     assert types.split() == ["True"] * 4
     got, want = (float(x) for x in mags.split())
     assert got == pytest.approx(want, rel=1e-12)      # |w_p(j w1)| = gain (the weight's peak)

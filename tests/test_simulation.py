@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 import scipy.linalg as sla
 import scipy.signal as sig
+from hypothesis import given, settings
+from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 import smartbeam as sb
@@ -337,3 +339,31 @@ def test_modal_path_declines_an_unstable_or_defective_loop(monkeypatch):
                 [[0.5, 1.0], [0.0, 0.5]]):        # defective: no eigenvector basis
         monkeypatch.setattr(_engine, "closed_loop_matrix", lambda _, A=Acl: np.array(A))
         assert _engine.modal_form(d) is None
+
+
+@settings(max_examples=30, deadline=None)
+@given(m=st.integers(1, 6), n=st.integers(0, 300), seed=st.integers(0, 10**6))
+def test_first_order_scan_equals_the_sequential_recursion(m, n, seed):
+    """The doubling scan of the modal path against w_k = lam w_{k-1} + g_k step by step (and
+    scipy.signal.lfilter), for stable eigenvalues: each value is a sum of at most 32 terms
+    within its block plus a carry from log2(n) passes, so the error is a few ulps of
+    (32 + log2 n) times the sum of the terms' sizes."""
+    from smartbeam.simulation._engine import first_order_scan
+
+    rng = np.random.default_rng(seed)
+    lam = rng.uniform(0.0, 0.999, m) * np.exp(1j * rng.uniform(-np.pi, np.pi, m))
+    g = rng.standard_normal((m, n)) + 1j * rng.standard_normal((m, n))
+    w0 = rng.standard_normal(m) + 1j * rng.standard_normal(m)
+    W = first_order_scan(lam, g, w0)
+    ref = np.empty_like(g)
+    w = w0.copy()
+    for k in range(n):
+        w = lam * w + g[:, k]
+        ref[:, k] = w
+    size = np.abs(g).sum(axis=1, keepdims=True) + np.abs(w0)[:, None]   # bounds every sum
+    tol = 4 * (min(n, 32) + np.log2(n + 2)) * np.finfo(float).eps * size
+    assert np.all(np.abs(W - ref) <= tol)
+    for i in range(m):
+        if n:
+            y = sig.lfilter([1.0], [1.0, -lam[i]], g[i], zi=[lam[i] * w0[i]])[0]
+            assert np.all(np.abs(y - ref[i]) <= 8 * np.finfo(float).eps * n * size[i])

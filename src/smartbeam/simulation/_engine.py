@@ -20,7 +20,8 @@ samples with matrix products.
 While no command reaches the limit the loop is linear, s_{k+1} = A_cl s_k + f_k with the
 closed-loop matrix A_cl (:func:`closed_loop_matrix`) and f_k the load and noise terms. A
 chunk is then first computed in the modal coordinates of A_cl, one first-order recursion
-w_{k+1} = lambda w_k + g_k per eigenvalue in compiled code (``scipy.signal.lfilter``), about
+w_{k+1} = lambda w_k + g_k per eigenvalue, all eigenvalues at once in blocks of samples
+(:func:`first_order_scan`: batched Toeplitz products, no Python loop over samples), about
 ten times faster than stepping; if any command of the chunk exceeds the limit, the chunk is
 stepped instead (from its first sample, which is exact either way). The modal path is used
 only for a stable, diagonalizable A_cl with a well-conditioned eigenvector matrix
@@ -37,7 +38,7 @@ import scipy.sparse as sps
 
 from ..errors import ConvergenceError
 
-__all__ = ["Discrete", "build", "run", "closed_loop_matrix"]
+__all__ = ["Discrete", "build", "run", "closed_loop_matrix", "first_order_scan"]
 
 CHUNK = 2048
 BLOWUP = 1e100
@@ -154,12 +155,56 @@ def modal_form(d: Discrete) -> _Modal | None:
     return _Modal(lam[keep], np.ascontiguousarray(V[:, keep] * scale), Vinv[keep], Bn)
 
 
+def first_order_scan(lam, g, w0, block: int = 32):
+    """``W[:, k] = lam * W[:, k - 1] + g[:, k]`` with ``W[:, -1] = w0``, one row per eigenvalue.
+
+    Blocks of ``block`` samples: inside a block, one product with the lower-triangular
+    Toeplitz matrix of the powers ``lam^0 .. lam^(block-1)`` (all eigenvalues in one batched
+    product); the carries between blocks, ``c_b = lam^block c_(b-1) + (last of block b-1)``,
+    by a doubling scan (:func:`_doubling_scan`). For ``|lam| < 1`` no term grows: the error is
+    a few ulps of the largest partial sum, as for the sequential recursion.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> lam, g = np.array([0.5, 0.9j]), np.ones((2, 4), complex)
+    >>> W = first_order_scan(lam, g, np.zeros(2))
+    >>> np.allclose(W[0], [1, 1.5, 1.75, 1.875])
+    True
+    """
+    lam = np.asarray(lam, dtype=complex)
+    m, n = np.shape(g)
+    if n == 0:
+        return np.zeros((m, 0), dtype=complex)
+    L = int(min(block, n))
+    nb = -(-n // L)
+    G = np.zeros((m, nb * L), dtype=complex)
+    G[:, :n] = g
+    G[:, 0] += lam * np.asarray(w0, dtype=complex)
+    P = lam[:, None] ** np.arange(L + 1)[None, :]                 # lam^0 .. lam^L
+    e = np.arange(L)[:, None] - np.arange(L)[None, :]
+    T = np.where(e[None] >= 0, P[:, np.maximum(e, 0)], 0.0)       # T[i, a, b] = lam_i^(a-b)
+    W = G.reshape(m, nb, L) @ T.transpose(0, 2, 1)
+    ends = np.zeros((m, nb), dtype=complex)
+    ends[:, 1:] = W[:, :-1, -1]
+    W += _doubling_scan(P[:, L], ends)[:, :, None] * P[:, None, 1:]
+    return W.reshape(m, nb * L)[:, :n]
+
+
+def _doubling_scan(p, x):
+    """``y[:, k] = p * y[:, k - 1] + x[:, k]`` (``y[:, -1] = 0``) in log2(n) vectorized
+    passes: after the pass with shift ``s`` each ``y[:, k]`` sums the last ``2 s`` terms."""
+    y, s, n = x.copy(), 1, x.shape[1]
+    while s < n:
+        y[:, s:] += p[:, None] * y[:, :n - s]
+        p, s = p * p, 2 * s
+    return y
+
+
 def _linear_chunk(d, mf: _Modal, Z, rows, last, e, limit) -> bool:
     """Rows 1..nl of Z by the modal recursion, if no command of rows 0..rows-1 exceeds
     ``limit`` (then also V = U); False (Z untouched) otherwise. ``e``: the noise of rows
     1..nl (None: none)."""
-    from scipy.signal import lfilter
-
     N, ny, nu = d.N, d.ny, d.nu
     iu, iv = N + ny, N + ny + nu
     nl = rows - 1 if last else rows
@@ -175,9 +220,7 @@ def _linear_chunk(d, mf: _Modal, Z, rows, last, e, limit) -> bool:
     Ft = np.ascontiguousarray(F.T)
     g = (mf.Vinv.real @ Ft) + 1j * (mf.Vinv.imag @ Ft)   # (m, nl): one row per mode
     w0 = mf.Vinv @ s0
-    W = np.empty_like(g)
-    for i, lam in enumerate(mf.lam):
-        W[i] = lfilter([1.0], [1.0, -lam], g[i], zi=[lam * w0[i]])[0]
+    W = first_order_scan(mf.lam, g, w0)
     S = (mf.V.real @ W.real - mf.V.imag @ W.imag).T     # Re(V W), real products only
     En = np.zeros((nl, ny)) if e is None else e[:nl]  # noise of rows 1..nl
     Y = S @ d.Cy.T + En
