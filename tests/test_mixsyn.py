@@ -96,8 +96,11 @@ def test_sp_2_11_closed_loop_is_the_weighted_sensitivities():
     n, _ = sb.hinfnorm(cl)
     assert_allclose(n, r.achieved, rtol=1e-5)
     assert r.achieved <= r.gamma * (1 + r.rtol)
-    assert r.achieved * (1 - 1e-4) <= dense_peak(G, r.K, (W1s, W2, None)) <= r.achieved * (
-        1 + 1e-9)
+    # `achieved` is sigma_max at the level-set peak, a lower bound; the level-set test proves
+    # the norm is at most achieved * (1 + min(1e-6, rtol / 10)) (hinfsyn's certificate), so
+    # a dense grid lies below that (at its peak it exceeded achieved by 1.3e-9 on one CPU)
+    certified = r.achieved * (1 + min(1e-6, r.rtol / 10))
+    assert r.achieved * (1 - 1e-4) <= dense_peak(G, r.K, (W1s, W2, None)) <= certified
 
 
 def test_augmented_plant_sign_convention_with_w3():
@@ -111,7 +114,7 @@ def test_augmented_plant_sign_convention_with_w3():
     cl = independent_loop(G, r.K, Ws)
     assert np.max(np.linalg.eigvals(cl.A).real) < 0
     assert_allclose(sb.hinfnorm(cl)[0], r.achieved, rtol=1e-5)
-    assert dense_peak(G, r.K, Ws) <= r.achieved * (1 + 1e-9)
+    assert dense_peak(G, r.K, Ws) <= r.achieved * (1 + min(1e-6, r.rtol / 10))  # certified
     assert r.gamma == pytest.approx(1.05 * r.gamma_opt)
 
 

@@ -13,6 +13,7 @@ from dataclasses import replace
 
 import numpy as np
 
+from .._numerics import numerics_fingerprint
 from .._threads import with_blas_threads
 from .._version import __version__
 from ..beam.assembly import assemble
@@ -62,7 +63,8 @@ def _provenance(study: Study) -> dict:
                                             study.loads if dict(c.params).get("seed")
                                             is not None}},
             "python": platform.python_version(), "numpy": np.__version__,
-            "scipy": scipy.__version__, "platform": platform.platform()}
+            "scipy": scipy.__version__, "platform": platform.platform(),
+            "numerics": numerics_fingerprint()}
 
 
 def _model_phase(study):
