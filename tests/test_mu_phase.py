@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import multiprocessing as mp
+import subprocess
+import sys
 
 import numpy as np
 
@@ -87,3 +89,38 @@ def test_dask_workers_without_a_nanny_run_in_order():
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         assert client.submit(default_workers, 4).result(timeout=60) == 1
+
+
+UNGUARDED = """
+import warnings
+import smartbeam as sb
+from smartbeam.study.mu_phase import mu_analyses
+from smartbeam.study.spec import paper_study
+model = sb.assemble(sb.paper_beam()).reduced(2)
+up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3, stiffness=0.1))
+K = sb.h2syn(sb.plant(model)).K
+errors = {}
+with warnings.catch_warnings(record=True) as w:
+    warnings.simplefilter("always")
+    rs = mu_analyses(up, {"H2": K}, 0.5, paper_study().analysis, errors, workers=2)[0]
+    warned = any("__main__" in str(x.message) for x in w)
+print("RESULT", repr(rs["H2"].margin), warned, sorted(errors))
+"""
+
+
+def test_a_script_without_a_main_guard_still_gets_its_results(tmp_path):
+    """Each forkserver worker re-imports the calling script; without the main guard the
+    script starts a pool there, the worker dies, and the analyses run in the caller (with a
+    warning) instead of failing with BrokenProcessPool."""
+    script = tmp_path / "unguarded.py"
+    script.write_text(UNGUARDED)
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True,
+                         timeout=600, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-2000:]
+    line = [x for x in out.stdout.splitlines() if x.startswith("RESULT")][-1]
+    model = sb.assemble(sb.paper_beam()).reduced(2)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3,
+                                                            stiffness=0.1))
+    K = sb.h2syn(sb.plant(model)).K
+    serial = mu_analyses(up, {"H2": K}, 0.5, paper_study().analysis, {}, workers=1)[0]
+    assert line == f"RESULT {serial['H2'].margin!r} True []"

@@ -17,7 +17,9 @@ import multiprocessing as mp
 import sys
 import threading
 import time
+import warnings
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 
 from .._cores import one_blas_thread, usable_cores
 from .._pool import pool_context
@@ -157,6 +159,7 @@ class MuPhase:
         self._lock = threading.Lock()   # the queue is shared with the pool's result thread
         self._submit_one = None
         self._stolen: dict = {}
+        self._warned = False            # that the pool broke (warned once)
         self._done_at: dict = {}
         self._t_submit = None
         if self.workers > 1:
@@ -264,7 +267,23 @@ class MuPhase:
     def _value(self, t):
         if self._ex is None:
             return self._run(t)
-        return self._stolen[t] if t in self._stolen else self._futs[t].result()
+        if t not in self._stolen:
+            try:
+                return self._futs[t].result()
+            except BrokenProcessPool:
+                # a worker died (e.g. it re-ran a calling script that lacks the
+                # ``if __name__ == "__main__":`` guard): the same call, here
+                self._broken()
+                self._stolen[t] = self._run(t)
+        return self._stolen[t]
+
+    def _broken(self) -> None:
+        if not self._warned:
+            self._warned = True
+            warnings.warn("smartbeam: the mu worker processes stopped (a script that starts "
+                          "a study must guard its top level with `if __name__ == "
+                          "'__main__':`, since each worker re-imports it); the analyses run "
+                          "in this process instead, with the same numbers", stacklevel=4)
 
     @property
     def timings(self) -> dict:
