@@ -126,7 +126,8 @@ def _scalings_from_state(sq, st: UpperState, smax: float) -> MuScalings:
 
 
 def _certify(M, sc: MuScalings, smax: float):
-    """Smallest certified beta for these scalings, or None if they certify nothing useful."""
+    """``(beta, residual)``: the smallest beta these scalings certify and
+    ``sc.residual(M, beta)``, or None if they certify nothing useful."""
     try:
         A = sc.lmi(M, 0.0)
         lam = float(sla.eigh(A, sc.D_right, eigvals_only=True)[-1])
@@ -134,10 +135,11 @@ def _certify(M, sc: MuScalings, smax: float):
         return None
     if not np.isfinite(lam):
         return None
-    beta = 0.0 if lam < -CERT_TOL * smax**2 else np.sqrt(max(lam, 0.0)) * _INFLATE
-    if beta == 0.0 or sc.residual(M, beta) <= CERT_TOL * smax**2:
-        return beta
-    return None
+    if lam < -CERT_TOL * smax**2:
+        return 0.0, lam                  # lmi(M, 0) is the matrix of residual(M, 0)
+    beta = np.sqrt(max(lam, 0.0)) * _INFLATE
+    resid = sc.residual(M, beta)
+    return (beta, resid) if resid <= CERT_TOL * smax**2 else None
 
 
 def _closed_form_upper(M, s: Structure, smax: float):
@@ -147,7 +149,7 @@ def _closed_form_upper(M, s: Structure, smax: float):
     b = s.blocks[0]
     m, n = M.shape
     if isinstance(b, ComplexFull):
-        return smax * _INFLATE, _trivial(m, n, (n, m)), "closed form: full block"
+        return (smax * _INFLATE, None), _trivial(m, n, (n, m)), "closed form: full block"
     fun = cf.complex_repeated if isinstance(b, ComplexRepeated) else cf.real_repeated
     _, _, T, Gh = fun(M / smax)
     if T is None:
@@ -158,11 +160,11 @@ def _closed_form_upper(M, s: Structure, smax: float):
     G = np.zeros((n, n), dtype=complex) if Gh is None else T.conj().T @ Gh @ T
     G = c * smax * 0.5 * (G + G.conj().T)
     sc = MuScalings(D.copy(), D.copy(), G)
-    beta = _certify(M, sc, smax)
-    if beta is None:
+    cert = _certify(M, sc, smax)
+    if cert is None:
         return None
     name = "complex repeated" if isinstance(b, ComplexRepeated) else "real repeated"
-    return beta, sc, f"closed form: {name}"
+    return cert, sc, f"closed form: {name}"
 
 
 def _closed_form_lower(Mn, s: Structure):
@@ -299,10 +301,12 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     if lower:
         lo, delta, small = _lower(M, Mn, s, smax, wdelta, seed, max_time, lower_budget,
                                   lower_polish)
+    known = None        # (scalings, beta, residual) already computed by _certify
     if upper:
         closed = _closed_form_upper(M, s, smax)
         if closed is not None:
-            beta, sc, method = closed
+            (beta, r), sc, method = closed
+            known = None if r is None else (sc, beta, r)
         else:
             sq = square_form(s)
             goal = max(lo * (1 + rtol), target) / smax
@@ -311,9 +315,10 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
                                 max_time=max(max_time - (time.monotonic() - t0), 0.5),
                                 centered=centered)
             cand = _scalings_from_state(sq, state, smax)
-            b = _certify(M, cand, smax)
-            if b is not None and b < beta:
-                beta, sc = b, cand
+            cert = _certify(M, cand, smax)
+            if cert is not None and cert[0] < beta:
+                (beta, r), sc = cert, cand
+                known = (sc, beta, r)
                 method = ("D-G scaling" if s.has_real else "D scaling") + (
                     " (full blocks)" if state.full else " (diagonal)")
                 if full and full_skipped(sq):
@@ -324,7 +329,8 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     beta = max(beta, lo)
     if small is not None:
         beta, method = _exact_test(small, upper, beta, lo, method)
-    resid = sc.residual(M, beta)
+    same = known is not None and known[0] is sc and known[1] == beta
+    resid = known[2] if same else sc.residual(M, beta)
     dn = None if delta is None else delta * smax
     return MuBounds(float(beta), float(lo), delta, sc, s, smax, resid, method,
                     (state, dn))
@@ -413,8 +419,8 @@ def recertify(M, s: Structure, bounds: MuBounds) -> MuBounds | None:
         return None
     sq = square_form(s)
     sc = _scalings_from_state(sq, st, smax)
-    b = _certify(M, sc, smax)
-    if b is None or b >= smax:
+    cert = _certify(M, sc, smax)
+    if cert is None or cert[0] >= smax:
         return None
-    return MuBounds(float(b), 0.0, None, sc, s, smax, sc.residual(M, b),
+    return MuBounds(float(cert[0]), 0.0, None, sc, s, smax, cert[1],
                     "D-G scaling (from a nearby frequency)", (st, None))
