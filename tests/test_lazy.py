@@ -125,9 +125,28 @@ def test_robust_analyses_import_no_plotting_library():
 
 
 def test_mu_worker_module_imports_no_plotting_library():
-    (flags,) = _run("import sys, smartbeam.study.mu_phase\n"
+    """What the forkserver preloads for the mu workers: no python-control, no matplotlib."""
+    (flags,) = _run("import sys, importlib\n"
+                    "from smartbeam._pool import WORKER_MODULES\n"
+                    "for m in WORKER_MODULES: importlib.import_module(m)\n"
                     "print('control' in sys.modules, 'matplotlib' in sys.modules)")
     assert flags.split() == ["False", "False"]
+
+
+def test_workers_preload_what_their_tasks_import():
+    from smartbeam._pool import WORKER_MODULES
+    from smartbeam.study.mu_phase import ANALYSIS_MODULES
+
+    assert WORKER_MODULES == ("smartbeam.study.mu_phase", *ANALYSIS_MODULES)
+
+
+def test_the_study_hands_out_its_analyses_before_importing_them():
+    """The caller of a study imports the mu-analysis modules only after the workers have
+    their tasks (the import would delay them); the workers have them preloaded."""
+    (flags,) = _run("import sys, smartbeam.study.run\n"
+                    "print(any(m.startswith(('smartbeam.robust', 'smartbeam.design'))\n"
+                    "          for m in sys.modules))")
+    assert flags == "False"
 
 
 STUDY_SCRIPT = """

@@ -22,15 +22,18 @@ from ._cores import one_blas_thread, usable_cores
 
 __all__ = ["pool_context", "start_pool_server"]
 
-#: the module every worker needs (its import pulls in the analysis modules)
-WORKER_MODULE = "smartbeam.study.mu_phase"
+#: the modules every worker needs: the task module and the analysis modules it imports in
+#: its tasks (``smartbeam.study.mu_phase.ANALYSIS_MODULES``; kept equal by a test)
+WORKER_MODULES = ("smartbeam.study.mu_phase", "smartbeam.robust.margins",
+                  "smartbeam.robust.performance", "smartbeam.robust.sampling",
+                  "smartbeam.design.wcgain")
 
 
 def pool_context():
     """The multiprocessing context of the mu pool (see the module notes)."""
     if "forkserver" in mp.get_all_start_methods():
         ctx = mp.get_context("forkserver")
-        ctx.set_forkserver_preload([WORKER_MODULE])
+        ctx.set_forkserver_preload(list(WORKER_MODULES))
         return ctx
     return mp.get_context("spawn")
 

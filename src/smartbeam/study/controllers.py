@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..design.musyn import musyn
 from ..errors import Failure, SmartBeamError
 from ..synthesis import h2 as h2_module
 from ..synthesis import hinf as hinf_module
@@ -61,6 +60,8 @@ def _gamma_opt(study, P, hinf) -> float:
 
 def _mu(study, P, up, hinf, ctrls: dict, errors: dict):
     """The mu-synthesis controller at ``musyn.level`` x gamma_opt (reduced, re-certified)."""
+    from ..design.musyn import musyn  # off by default: imported when enabled
+
     m = study.musyn
     try:
         gopt = _gamma_opt(study, P, hinf)

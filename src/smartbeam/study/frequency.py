@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..robust.performance import weight_magnitude
 from ..systems._ss import as_arrays, transfer_recipe
 from ..systems.freqresp import freqresp
 from .result import SensitivityCurves
@@ -52,6 +51,8 @@ def sensitivity_curves(P, K, weight, study) -> SensitivityCurves:
     T = np.eye(n)[None] - S
     sS = np.linalg.svd(S, compute_uv=False)
     sT = np.linalg.svd(T, compute_uv=False)
+    from ..robust.performance import weight_magnitude  # after the mu tasks are out
+
     wp = weight_magnitude(weight)(omega)
     return SensitivityCurves(omega=omega, S_max=sS[:, 0], S_min=sS[:, -1], T_max=sT[:, 0],
                              T_min=sT[:, -1], inv_weight=1.0 / wp)

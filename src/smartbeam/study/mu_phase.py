@@ -23,10 +23,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from .._cores import one_blas_thread, usable_cores
 from .._pool import pool_context
-from ..design.wcgain import wcgain
 from ..errors import Failure, SmartBeamError
-from ..robust import margins, performance, sampling
-from ..robust.performance import weight_parts
 from ..systems._ss import as_arrays
 from ..systems.uncertain import uncertain_plant
 
@@ -55,6 +52,8 @@ def _in_dask_worker() -> bool:
 
 def _robust_stability(up, K, analysis):
     """(margin or Failure, samples or Failure, Failure or None)."""
+    from ..robust import margins, sampling
+
     err = None
     try:
         m = margins.robstab(up, K, max_time=analysis.mu_time_limit,
@@ -74,6 +73,8 @@ def _robust_stability(up, K, analysis):
 
 def _robust_performance(up, K, weight, analysis):
     """(result or Failure, Failure or None)."""
+    from ..robust import performance
+
     try:
         return performance.robust_performance(up, K, weight,
                                               band_rad_s=tuple(analysis.band_rad_s),
@@ -86,6 +87,7 @@ def _robust_performance(up, K, weight, analysis):
 
 def _one_parameter(up, path, K, analysis):
     """Robust stability against the physical parameter ``path`` alone (or Failure)."""
+    from ..robust import margins
     from ..systems.physical import PhysicalUncertainty
 
     model, unc, kw = up.recipe_parts() if not isinstance(up, tuple) else up
@@ -101,6 +103,8 @@ def _one_parameter(up, path, K, analysis):
 
 def _worst_case(up, K, analysis):
     """Worst-case H-infinity gain of the design channels over the box (or Failure)."""
+    from ..design.wcgain import wcgain
+
     try:
         return wcgain(up, K, max_time=analysis.mu_time_limit)
     except SmartBeamError as e:
@@ -126,9 +130,20 @@ def _arrays(K):
     return (k.A, k.B, k.C, k.D)
 
 
+#: what a worker needs: imported by the forkserver before it forks the workers
+#: (:mod:`smartbeam._pool`), and by :func:`_warm_up` where there is no forkserver. This module
+#: imports them only inside the tasks, so that the caller reaches the point where it hands
+#: out the analyses without importing them first.
+ANALYSIS_MODULES = ("smartbeam.robust.margins", "smartbeam.robust.performance",
+                    "smartbeam.robust.sampling", "smartbeam.design.wcgain")
+
+
 def _warm_up() -> None:
-    """Import the analysis modules in a fresh worker (overlaps the model and design phases):
-    unpickling this function imports this module, which imports them at its top."""
+    """Import the analysis modules in a fresh worker (overlaps the model and design phases)."""
+    import importlib
+
+    for name in ANALYSIS_MODULES:
+        importlib.import_module(name)
 
 
 class MuPhase:
@@ -315,6 +330,8 @@ class MuPhase:
 def _shippable_weight(weight):
     """The weight as picklable arrays (a python-control weight would make every worker import
     python-control, and with it matplotlib); a callable as it is."""
+    from ..robust.performance import weight_parts
+
     try:
         kind, W = weight_parts(weight)
     except SmartBeamError:          # reported by each robust-performance task, as before
