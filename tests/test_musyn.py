@@ -155,3 +155,25 @@ def test_beam_musyn_is_recertified_and_not_worse_than_hinf():
     g_mu, g_h = sb.wcgain(up, r.K), sb.wcgain(up, h.K)
     assert h.gamma_opt <= g_mu.lower <= g_mu.upper < 1.2 * h.gamma_opt
     assert g_mu.upper < g_h.upper
+
+
+def test_complex_structures_use_the_d_steps_bounds_as_the_certified_analysis():
+    """With complex scalars and full blocks only, an iteration's analysis is the D step's
+    converged pointwise bounds: its peak agrees with mussv computed independently at every
+    grid frequency, and the lower bound is verified and below it."""
+    from smartbeam.design import musyn as m
+
+    P, blocks, nmeas, ncon = distillation()
+    pb = m._problem(P, blocks, nmeas, ncon, 1.0)
+    assert m._pointwise_is_exact(pb.st)
+    assert not m._pointwise_is_exact(sb.systems.blocks.as_structure([[-1, 0], [2, 2]]))
+    K = sb.hinfsyn(P, nmeas, ncon, rtol=1e-3).K
+    _, N = m._closed(pb, K)
+    grid = m.design_grid(pb.s.A)
+    w, r, lo, bounds = m._analysis(N, pb, grid, 1e-3, time.monotonic() + 60)
+    assert len(bounds) == w.size
+    G = freqresp((N.A, N.B, N.C, N.D), w)
+    ref = np.array([sb.mussv(G[:, :, k], blocks, lower=False).upper for k in range(w.size)])
+    assert r.peak_upper == max(b.upper for b in bounds)
+    assert abs(r.peak_upper / ref.max() - 1) <= 2e-3        # both within rtol of optimal
+    assert 0 < lo <= r.peak_upper and lo >= 0.99 * r.peak_upper

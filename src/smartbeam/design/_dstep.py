@@ -10,31 +10,40 @@ from ..systems.freqresp import freqresp
 from ._dfit import ScalingFit, fit_magnitude
 from ._scaled import complexified, scalar_map
 
-__all__ = ["pointwise_scalings", "fit_scalings"]
+__all__ = ["pointwise_bounds", "pointwise_scalings", "fit_scalings"]
 
 _CLIP = 1e4     # pointwise scalings are clipped to [median / _CLIP, median * _CLIP]
 
 
-def pointwise_scalings(N, st: Structure, omega: np.ndarray, rtol: float):
-    """(complex mu upper bounds, per-scalar D magnitudes (k x n_scalars)) on ``omega``.
+def pointwise_bounds(N, st: Structure, omega: np.ndarray, rtol: float) -> list:
+    """Converged diagonal-scaling mu bounds (upper only, certified) of ``N(j omega)`` on
+    ``omega`` for the complexified structure, each frequency warm-started from the last."""
+    sc = complexified(st)
+    G = freqresp((N.A, N.B, N.C, N.D), omega)
+    out, prev = [], None
+    for k in range(omega.size):
+        prev = solve(G[:, :, k], sc, lower=False, warm_start=prev, rtol=rtol, full=False,
+                     max_newton=300, max_time=5.0)
+        out.append(prev)
+    return out
+
+
+def pointwise_scalings(N, st: Structure, omega: np.ndarray, rtol: float, bounds=None):
+    r"""(complex mu upper bounds, per-scalar D magnitudes (k x n_scalars)) on ``omega``.
 
     Real blocks are treated as complex; the diagonal D scalings of each frequency's
     (certified) complex-mu upper bound are read per scalar and normalized by the
     performance block's, and the square root taken (the sigma_max form
-    :math:`\\bar\\sigma(D^{1/2} M D^{-1/2})`).
+    :math:`\bar\sigma(D^{1/2} M D^{-1/2})`). ``bounds``: the
+    :func:`pointwise_bounds` of the same ``N`` and ``omega``, if already computed.
     """
-    sc = complexified(st)
-    G = freqresp((N.A, N.B, N.C, N.D), omega)
+    bounds = pointwise_bounds(N, st, omega, rtol) if bounds is None else bounds
     smap = scalar_map(st)
     perf = st.row_slices[-1]
-    up = np.zeros(omega.size)
+    up = np.array([b.upper for b in bounds])
     d = np.ones((omega.size, len(smap)))
-    prev = None
-    for k in range(omega.size):
-        prev = solve(G[:, :, k], sc, lower=False, warm_start=prev, rtol=rtol, full=False,
-                     max_newton=300, max_time=5.0)
-        up[k] = prev.upper
-        Dr = np.real(np.diag(prev.scalings.D_right))
+    for k, b in enumerate(bounds):
+        Dr = np.real(np.diag(b.scalings.D_right))
         dp = float(np.mean(Dr[perf]))
         for j, (ii, _) in enumerate(smap):
             d[k, j] = np.sqrt(max(float(np.mean(Dr[ii])), 1e-300) / max(dp, 1e-300))

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 
@@ -28,13 +29,13 @@ from ..robust.mu_response import mu_response
 from ..synthesis.hinf import hinfsyn
 from ..synthesis.reduce import reduce as reduce_controller
 from ..systems._ss import as_arrays, held_system
-from ..systems.blocks import ComplexFull
+from ..systems.blocks import ComplexFull, ComplexRepeated
 from ..systems.closed_loop import max_real, stability_tol
 from ..systems.freqresp import freqresp
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import UncertainPlant
 from ._dgk import DGStep, dg_k_step, dg_step
-from ._dstep import end_bounds, fit_scalings, pointwise_scalings, response_error
+from ._dstep import end_bounds, fit_scalings, pointwise_bounds, pointwise_scalings, response_error
 from ._gstep import DGScaling
 from ._scaled import check_problem, complexified, design_grid, scaled_plant
 from .result import IterationRecord, MusynResult, ReducedMusyn
@@ -109,21 +110,50 @@ def _closed(pb: _Problem, K):
                          nu=pb.ncon, ny=pb.nmeas)
 
 
+class _GridPeak(NamedTuple):
+    """The peak of converged per-frequency bounds (what :func:`peak_lower` reads)."""
+
+    peak_upper: float
+    peak_frequency: float
+    peak_bounds: object
+
+
+def _pointwise_is_exact(st) -> bool:
+    """Whether the D step's converged diagonal-scaling bounds are the certified analysis
+    itself: no real blocks (they are complexified there) and no repeated ones (full
+    Hermitian scalings are tighter there)."""
+    return all(isinstance(b, ComplexFull) or (isinstance(b, ComplexRepeated) and b.n == 1)
+               for b in st.blocks)
+
+
 def _analysis(N, pb: _Problem, grid, rtol, t_end):
+    """(omega, peak, verified lower bound, the D step's pointwise bounds or None)."""
     w = np.union1d(np.r_[0.0, grid], design_grid(N.A, n_log=0, per_pole=5))
     left = t_end - time.monotonic()
     if left <= 0:
         raise ConvergenceError("musyn: time limit reached before an analysis; raise max_time")
+    if _pointwise_is_exact(pb.st):
+        # complex scalars and full blocks: the converged per-frequency D-scaling bounds that
+        # the D step needs anyway are certified upper bounds on the same grid, as tight as
+        # the sweep's refined ones (no real or repeated block to do better on), so they
+        # are the analysis: computed once, used twice
+        bounds = pointwise_bounds(N, pb.st, w, rtol)
+        i = int(np.argmax([b.upper for b in bounds]))
+        r = _GridPeak(float(bounds[i].upper), float(w[i]), bounds[i])
+        # complex blocks only: the power iteration's point is tight (its local refinement,
+        # two thirds of the cost, is kept for the final certification)
+        return w, r, peak_lower(N, pb.st, r, budget=1, polish=False), bounds
     r = mu_response(N, pb.st, w, refine=False, lower=False, rtol=rtol, max_time=left)
-    return w, r, peak_lower(N, pb.st, r, budget=1)
+    return w, r, peak_lower(N, pb.st, r, budget=1), None
 
 
-def peak_lower(N, st, r, budget: int = 4) -> float:
+def peak_lower(N, st, r, budget: int = 4, polish: bool = True) -> float:
     """A verified lower bound on the peak: the lower-bound search at the upper bound's
-    peak frequency (a few starts; its perturbation is verified by :func:`mussv`)."""
+    peak frequency (a few starts; its perturbation is verified by :func:`mussv`);
+    ``polish=False``: the power iteration's point without the local refinement."""
     g = freqresp((N.A, N.B, N.C, N.D), [r.peak_frequency])[:, :, 0]
     b = solve(g, st, upper=False, lower=True, warm_start=r.peak_bounds, lower_budget=budget,
-              max_time=10.0)
+              max_time=10.0, lower_polish=polish)
     return min(b.lower, r.peak_upper)
 
 
@@ -142,7 +172,7 @@ def _start_plant(pb: _Problem, start: float):
     return (pb.s.A, B, C, D)
 
 
-def _d_step(N, k, pb, w, rtol, opts, mixed):
+def _d_step(N, k, pb, w, rtol, opts, mixed, bounds=None):
     """(fits, plant of the next K step): D-K's complexified D step, or with ``mixed`` the
     D-G step (:mod:`smartbeam.design._dgk`; real blocks real) and, in place of the plant,
     the :class:`~smartbeam.design._dgk.DGStep` its K step takes (D-K's step when the D-G
@@ -153,7 +183,7 @@ def _d_step(N, k, pb, w, rtol, opts, mixed):
                              max_order=max_order, max_g_order=opts[6], tol=fit_tol)
         if fits is not None:
             return fits, step
-    mu_c, d = pointwise_scalings(N, pb.st, w, rtol)
+    mu_c, d = pointwise_scalings(N, pb.st, w, rtol, bounds)
     fits = fit_scalings(w, mu_c, d, max_order=max_order, tol=fit_tol)
     return fits, scaled_plant(pb.s, pb.st, fits, pb.nmeas, pb.ncon)
 
@@ -193,7 +223,7 @@ def _iterate(pb, grid, opts, t0, t_end, mixed=False):
             reason = f"K step failed on the scaled plant: {e}"
             break
         k, N = _closed(pb, K)
-        w, r, lo = _analysis(N, pb, grid, rtol, t_end)
+        w, r, lo, bounds = _analysis(N, pb, grid, rtol, t_end)
         do, de, go, ge = _fit_log(fits)
         records.append(IterationRecord(
             it, r.peak_upper, lo, r.peak_frequency, hres.gamma, k.nstates, do, de,
@@ -207,7 +237,7 @@ def _iterate(pb, grid, opts, t0, t_end, mixed=False):
             break
         if it == max_iter - 1:
             break
-        fits, Ps = _d_step(N, k, pb, w, rtol, opts, mixed)
+        fits, Ps = _d_step(N, k, pb, w, rtol, opts, mixed, bounds)
     return records, best, reason
 
 
