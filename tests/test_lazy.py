@@ -168,6 +168,10 @@ with warnings.catch_warnings():
     warnings.simplefilter("ignore")
     r = run_study(s, workers=1)
 print('control' in sys.modules, 'matplotlib' in sys.modules, 'scipy.signal' in sys.modules)
+from smartbeam.report.comparison import paper_comparison
+from smartbeam.report.export import mat_data
+mat_data(r), paper_comparison(r.summary(), r)     # results.mat and the report's table
+print('control' in sys.modules)
 import control
 print(isinstance(r.weight, control.TransferFunction),
       all(isinstance(o.K, control.StateSpace) for n, o in r.controllers.items() if n != "none"),
@@ -178,11 +182,13 @@ print(repr(float(abs(r.weight(1j * w1)))), repr(float(s.weights.performance_gain
 
 
 def test_study_builds_no_python_control_object_until_asked():
-    """The study computes on arrays (the json run never imports python-control); its
-    documented ``control`` fields (controllers, weight, H-infinity plant) build on access.
+    """The study computes on arrays (the json run never imports python-control, nor does
+    writing results.mat or the report); its documented ``control`` fields (controllers,
+    weight, H-infinity plant) build on access.
     Nor scipy.signal (0.3 s of imports): the simulations' modal recursion is numpy's."""
-    flags, types, mags = _run(STUDY_SCRIPT)
+    flags, outputs, types, mags = _run(STUDY_SCRIPT)
     assert flags.split() == ["False", "False", "False"]
+    assert outputs == "False"          # nor do results.mat and the report's comparison
     assert types.split() == ["True"] * 4
     got, want = (float(x) for x in mags.split())
     assert got == pytest.approx(want, rel=1e-12)      # |w_p(j w1)| = gain (the weight's peak)

@@ -10,7 +10,10 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numpy as np
+
 from ..study.spec import piezo_texts
+from ..systems._ss import held_system
 
 __all__ = ["Row", "paper_comparison", "fmt", "get"]
 
@@ -72,9 +75,10 @@ def _weight_text(result) -> tuple[str, float]:
     w = result.study.weights
     hi = float(result.study.analysis.band_rad_s[1])
     try:
-        import numpy as np
+        from ..robust.performance import weight_magnitude
 
-        mag = float(np.abs(result.weight(1j * hi)))
+        # the held recipe, so that the report does not build (and import) python-control
+        mag = float(weight_magnitude(held_system(result, "weight"))(np.array([hi]))[0])
     except Exception:  # noqa: BLE001 - a weight that cannot be evaluated only loses a note
         mag = math.nan
     if w.performance == "paper":

@@ -98,8 +98,9 @@ def mat_data(result) -> dict:
              "velocity_map": np.asarray(P.velocity_map, float)}
     ctrls = {}
     for name, o in result.controllers.items():
-        if o.K is not None:
-            ctrls[_key(name)] = {**_ss(o.K), "order": o.order, "stable": o.stable,
+        K = held_system(o, "K")    # the arrays, without building (and importing) control
+        if K is not None:
+            ctrls[_key(name)] = {**_ss(K), "order": o.order, "stable": o.stable,
                                  "h2_norm": o.h2_norm, "hinf_norm": o.hinf_norm}
         elif o.error:
             ctrls[_key(name)] = {"error": str(o.error)}
