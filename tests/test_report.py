@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 import smartbeam as sb
 from smartbeam import _outdir as od
+from smartbeam._cores import usable_cores
 from smartbeam.errors import ConfigError
 from smartbeam.report import figures as F
 
@@ -327,3 +328,18 @@ def test_default_outdirs_are_unique_within_one_second(tmp_path, monkeypatch):
         paths.append(out.path.name)
     assert paths == ["smartbeam-run-20240724-090500", "smartbeam-run-20240724-090500-2",
                      "smartbeam-run-20240724-090500-3"]
+
+
+def test_figures_are_built_and_rendered_in_the_workers_with_the_same_bytes(result):
+    """``smartbeam run`` builds and renders each figure in a forked worker (building is a
+    third of a figure's cost): the bytes equal a serial build and render in this process,
+    and the parent never built the figures it handed out."""
+    from smartbeam.report.html import figure_png
+    from smartbeam.report.study_figures import study_figures
+    from smartbeam.report.write import _render
+
+    entries = study_figures(result)
+    pooled = _render(entries)
+    if len(entries) > 1 and usable_cores() > 1:
+        assert not any("_figure" in e.__dict__ for e in entries)
+    assert pooled == [figure_png(e.figure) for e in study_figures(result)]

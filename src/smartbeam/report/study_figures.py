@@ -1,7 +1,9 @@
 """The figures of one study: which curves of a StudyResult go into which paper figure.
 
-:func:`study_figures` returns :class:`FigureEntry` objects (a matplotlib Figure plus the
-section and caption it belongs to); :mod:`smartbeam.report.html` embeds them, and
+:func:`study_figures` returns :class:`FigureEntry` objects (a matplotlib Figure, built on
+first access, plus the section and caption it belongs to; building is most of a figure's
+cost after rendering, so ``smartbeam run`` builds and renders each in a forked worker);
+:mod:`smartbeam.report.html` embeds them, and
 ``smartbeam run`` also writes each as ``figures/<name>.png`` (and ``.svg`` with
 ``write_outputs(..., svg=True)``). The report numbers the figures in order; ``paper`` names
 the paper's figure(s) an entry corresponds to.
@@ -9,7 +11,9 @@ the paper's figure(s) an entry corresponds to.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
+from functools import partial
 from typing import Any
 
 import numpy as np
@@ -29,14 +33,24 @@ _NAMES = {"H2": "H\u2082", "Hinf": "H\u221e", "Ks": "Ks", "DVF": "DVF", "none": 
 
 @dataclass(frozen=True, eq=False)
 class FigureEntry:
-    """One figure of the report."""
+    """One figure of the report; ``figure`` (a matplotlib Figure) is made by ``build`` on
+    first access."""
 
     name: str            # file stem, e.g. "mu"
     section: str         # "model", "design", "robustness", "performance", "time", ...
     caption: str
-    figure: Any          # matplotlib.figure.Figure
+    build: Callable[[], Any]   # makes the matplotlib.figure.Figure
     load: str | None = None
     paper: str = ""      # the paper's figure(s), e.g. "Figure 18"; "" when the paper has none
+
+    @property
+    def figure(self):
+        """The matplotlib Figure (built once)."""
+        fig = self.__dict__.get("_figure")
+        if fig is None:
+            fig = self.build()
+            object.__setattr__(self, "_figure", fig)
+        return fig
 
 
 def _ok(x) -> bool:
@@ -56,7 +70,7 @@ def _model_figures(result):
     if len(conv) < 2:
         return []
     ns = sorted(conv)
-    fig = F.plot_mesh_convergence(conv)
+    fig = partial(F.plot_mesh_convergence, conv)
     return [FigureEntry("mesh_convergence", "model", "Mesh convergence: relative change of the "
                         f"first natural frequencies against {ns[-1]} elements.", fig)]
 
@@ -65,7 +79,7 @@ def _design_figures(result):
     modes = {n: o.modes for n, o in result.controllers.items() if o.modes}
     if not modes:
         return []
-    fig = F.plot_closed_loop_damping(modes)
+    fig = partial(F.plot_closed_loop_damping, modes)
     return [FigureEntry("closed_loop_damping", "design", "Damping ratio of the closed-loop "
                         "modes on the nominal design model, per controller (free = open loop).",
                         fig)]
@@ -75,10 +89,13 @@ def _robustness_figures(result):
     rs = {k: v for k, v in result.robust_stability.items() if _ok(v)}
     if not rs:
         return []
-    fig, axes = _panels(rs)
-    for ax, (name, m) in zip(axes, rs.items(), strict=True):
-        F.plot_mu(m.omega, m.upper, m.lower, m.sigma_max, ax=ax,
-                  title=f"{_NAMES.get(name, name)}: robust stability")
+    def fig():
+        f, axes = _panels(rs)
+        for ax, (name, m) in zip(axes, rs.items(), strict=True):
+            F.plot_mu(m.omega, m.upper, m.lower, m.sigma_max, ax=ax,
+                      title=f"{_NAMES.get(name, name)}: robust stability")
+        return f
+
     return [FigureEntry("mu", "robustness", "\u03bc\u0394 upper bound (dashed), lower "
                         "bound (dotted) and the unstructured bound \u03c3\u0304 (solid) of the "
                         "closed loop's \u0394 channels; below 1 means robustly stable.", fig,
@@ -97,7 +114,7 @@ def _parameter_figures(result):
             values.setdefault(label, {})[ctrl] = lo if np.isfinite(lo) else np.nan
     if not values:
         return []
-    fig = F.plot_load_summary(values, ylabel="stability margin (x range)", scale=1.0)
+    fig = partial(F.plot_load_summary, values, ylabel="stability margin (x range)", scale=1.0)
     return [FigureEntry("parameter_margins", "robustness", "Certified robust-stability margin "
                         "(lower bound, in units of each range) of each uncertain physical "
                         "parameter alone and of all together, per controller; above 1: "
@@ -109,28 +126,39 @@ def _performance_figures(result):
     band = tuple(result.study.analysis.band_rad_s)
     sens = {k: v for k, v in result.sensitivity.items() if k != "none" and _ok(v)}
     if sens:
-        fig, axes = _panels(sens)
-        for ax, (name, s) in zip(axes, sens.items(), strict=True):
-            F.plot_weighted_sensitivity(s.omega, s.S_max, s.inv_weight, ax=ax, label=name,
-                                        band=band)
+        def weighted():
+            f, axes = _panels(sens)
+            for ax, (name, s) in zip(axes, sens.items(), strict=True):
+                F.plot_weighted_sensitivity(s.omega, s.S_max, s.inv_weight, ax=ax, label=name,
+                                            band=band)
+            return f
+
         out.append(FigureEntry("weighted_sensitivity", "performance", "Largest "
                                "singular value of the sensitivity S (solid) and the inverse "
                                "performance weight 1/|w\u209a| (dashed); shaded: the band "
-                               f"{band[0]:g}\u2013{band[1]:g} rad/s.", fig, paper="Figure 19"))
-        fig, axes = _panels(sens)
-        for ax, (name, s) in zip(axes, sens.items(), strict=True):
-            F.plot_sensitivity(s.omega, s.S_max, s.T_max, S_min=s.S_min, T_min=s.T_min, ax=ax,
-                               label=name)
+                               f"{band[0]:g}\u2013{band[1]:g} rad/s.", weighted,
+                               paper="Figure 19"))
+
+        def fig():
+            f, axes = _panels(sens)
+            for ax, (name, s) in zip(axes, sens.items(), strict=True):
+                F.plot_sensitivity(s.omega, s.S_max, s.T_max, S_min=s.S_min, T_min=s.T_min,
+                                   ax=ax, label=name)
+            return f
+
         out.append(FigureEntry("sensitivity", "performance", "Singular values of "
                                "the sensitivity S (solid) and the complementary sensitivity "
                                "T = I \u2212 S (dashed) at the plant output; thin: smallest.",
                                fig, paper="Figure 20"))
     perf = {k: v for k, v in result.performance.items() if _ok(v)}
     if perf:
-        fig, axes = _panels(perf)
-        for ax, (name, p) in zip(axes, perf.items(), strict=True):
-            F.plot_performance(p.omega, p.nominal, p.upper, p.lower, ax=ax, band=band,
-                               label=name)
+        def fig():
+            f, axes = _panels(perf)
+            for ax, (name, p) in zip(axes, perf.items(), strict=True):
+                F.plot_performance(p.omega, p.nominal, p.upper, p.lower, ax=ax, band=band,
+                                   label=name)
+            return f
+
         out.append(FigureEntry("robust_performance", "performance", "Nominal performance "
                                "\u03c3\u0304(w\u209a S) (solid) and the robust-performance "
                                "\u03bc bounds (dashed upper, dotted lower); the paper reports "
@@ -149,17 +177,14 @@ def _time_figures(result):
         nums = PAPER_FIGURES.get(lname)
         ctrls = [c for c in TIME_CONTROLLERS if c in per]
         for c in ctrls:
-            fig = F.plot_node_responses(free.result, per[c].result, label=c)
+            fig = partial(F.plot_node_responses, free.result, per[c].result, label=c)
             paper = f"Figure {nums[0]}" if nums and c == "H2" else ""
             out.append(FigureEntry(f"nodes_{lname}_{c}", "time", "Displacement and "
                                    f"rotation of every node under the {_load(lname)} load, free "
                                    f"beam (dotted) and {_NAMES.get(c, c)} (solid).", fig, lname,
                                    paper))
         if ctrls:
-            fig, axes = F.new_figure(len(ctrls), 2, (F.TEXT_WIDTH, 1.9 * len(ctrls) + 0.5))
-            for row, c in enumerate(ctrls):
-                F.plot_tip_response(free.result, per[c].result, label=c, axes=axes[row])
-                F._title(axes[row, 0], _NAMES.get(c, c))
+            fig = partial(_tip_figure, free.result, {c: per[c].result for c in ctrls})
             refs = []
             if nums:
                 refs = [str(n) for n, c in ((nums[1], "H2"), (nums[2], "Hinf")) if c in ctrls]
@@ -170,16 +195,25 @@ def _time_figures(result):
                                    fig, lname, paper))
         vctrls = {c: per[c].result for c in ("H2", "Hinf", "DVF") if c in per}
         if vctrls:
-            fig = F.plot_voltages(vctrls, limit=result.study.analysis.voltage_limit)
+            fig = partial(F.plot_voltages, vctrls, limit=result.study.analysis.voltage_limit)
             out.append(FigureEntry(f"voltage_{lname}", "time", "Applied actuator voltages "
                                    f"under the {_load(lname)} load against the "
                                    f"\u00b1{result.study.analysis.voltage_limit:g} V limit "
                                    "(red dashed).", fig, lname))
     if rms:
-        fig = F.plot_load_summary(rms)
+        fig = partial(F.plot_load_summary, rms)
         out.insert(0, FigureEntry("tip_rms", "time", "Tip displacement RMS per load and "
                                   "controller.", fig))
     return out
+
+
+def _tip_figure(free, results: dict):
+    """The free end under one load: a row per controller (against the free beam)."""
+    fig, axes = F.new_figure(len(results), 2, (F.TEXT_WIDTH, 1.9 * len(results) + 0.5))
+    for row, (c, r) in enumerate(results.items()):
+        F.plot_tip_response(free, r, label=c, axes=axes[row])
+        F._title(axes[row, 0], _NAMES.get(c, c))
+    return fig
 
 
 def _load(name: str) -> str:
