@@ -90,3 +90,14 @@ def test_default_study_summary_matches_stored():
 @pytest.mark.parametrize("key", sorted(SKIP))
 def test_skipped_keys_exist(key):
     assert key in json.loads(STORED.read_text())
+
+
+def test_the_rounding_fingerprint_names_numpy_and_scipy_only():
+    """Another package's BLAS (slycot bundles its own) does not change the fingerprint, so
+    that a pytest process that imported it still compares at 1e-12."""
+    from smartbeam._numerics import numerics_fingerprint
+
+    before = numerics_fingerprint()
+    pytest.importorskip("slycot")
+    assert numerics_fingerprint() == before
+    assert "numpy" in before and "simd" in before and "; blas " in before

@@ -28,11 +28,18 @@ def _simd() -> str:
 
 
 def _blas() -> str:
-    """The BLAS libraries loaded, with version and kernel architecture."""
+    """numpy's and scipy's BLAS libraries, with version and kernel architecture (others
+    that an import loaded, e.g. slycot's own, do not enter; where numpy's and scipy's
+    cannot be told apart from them, every loaded BLAS is listed)."""
+    import os
+
     from threadpoolctl import threadpool_info
 
+    infos = [i for i in threadpool_info() if i.get("user_api") == "blas"]
+    ours = [i for i in infos if os.path.basename(os.path.dirname(i.get("filepath", "")))
+            .split(".")[0] in ("numpy", "scipy")]
     libs = sorted({f"{i.get('internal_api')} {i.get('version')} {i.get('architecture')}"
-                   for i in threadpool_info() if i.get("user_api") == "blas"})
+                   for i in (ours or infos)})
     return ", ".join(libs) or "none loaded"
 
 
