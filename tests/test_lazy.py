@@ -133,13 +133,6 @@ def test_mu_worker_module_imports_no_plotting_library():
     assert flags.split() == ["False", "False"]
 
 
-def test_workers_preload_what_their_tasks_import():
-    from smartbeam._pool import WORKER_MODULES
-    from smartbeam.study.mu_phase import ANALYSIS_MODULES
-
-    assert WORKER_MODULES == ("smartbeam.study.mu_phase", *ANALYSIS_MODULES)
-
-
 def test_the_study_hands_out_its_analyses_before_importing_them():
     """The caller of a study imports the mu-analysis modules only after the workers have
     their tasks (the import would delay them); the workers have them preloaded."""

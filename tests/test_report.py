@@ -341,5 +341,5 @@ def test_figures_are_built_and_rendered_in_the_workers_with_the_same_bytes(resul
     entries = study_figures(result)
     pooled = _render(entries)
     if len(entries) > 1 and usable_cores() > 1:
-        assert not any("_figure" in e.__dict__ for e in entries)
+        assert not any("figure" in e.__dict__ for e in entries)
     assert pooled == [figure_png(e.figure) for e in study_figures(result)]

@@ -22,11 +22,12 @@ from ._cores import one_blas_thread, usable_cores
 
 __all__ = ["pool_context", "start_pool_server"]
 
-#: the modules every worker needs: the task module and the analysis modules it imports in
-#: its tasks (``smartbeam.study.mu_phase.ANALYSIS_MODULES``; kept equal by a test)
-WORKER_MODULES = ("smartbeam.study.mu_phase", "smartbeam.robust.margins",
-                  "smartbeam.robust.performance", "smartbeam.robust.sampling",
-                  "smartbeam.design.wcgain")
+#: the analysis modules the mu tasks import (inside the tasks: the caller hands the tasks out
+#: before it imports them; the workers have them preloaded)
+ANALYSIS_MODULES = ("smartbeam.robust.margins", "smartbeam.robust.performance",
+                    "smartbeam.robust.sampling", "smartbeam.design.wcgain")
+#: what the forkserver imports before it forks the workers: the task module and those
+WORKER_MODULES = ("smartbeam.study.mu_phase", *ANALYSIS_MODULES)
 
 
 def pool_context():

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 from collections.abc import Callable
 from dataclasses import dataclass
-from functools import partial
+from functools import cached_property, partial
 from typing import Any
 
 import numpy as np
@@ -43,14 +43,10 @@ class FigureEntry:
     load: str | None = None
     paper: str = ""      # the paper's figure(s), e.g. "Figure 18"; "" when the paper has none
 
-    @property
+    @cached_property
     def figure(self):
         """The matplotlib Figure (built once)."""
-        fig = self.__dict__.get("_figure")
-        if fig is None:
-            fig = self.build()
-            object.__setattr__(self, "_figure", fig)
-        return fig
+        return self.build()
 
 
 def _ok(x) -> bool:

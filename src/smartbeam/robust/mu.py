@@ -296,17 +296,16 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     Mn = M / smax
     wst, wdelta = warm_start._state if isinstance(warm_start, MuBounds) else (None, None)
     beta, sc, method, state = smax * _INFLATE, triv, "trivial: sigma_max", None
+    resid = None        # sc.residual(M, beta), once _certify has computed it
     t0 = time.monotonic()
     lo, delta, small = 0.0, None, None
     if lower:
         lo, delta, small = _lower(M, Mn, s, smax, wdelta, seed, max_time, lower_budget,
                                   lower_polish)
-    known = None        # (scalings, beta, residual) already computed by _certify
     if upper:
         closed = _closed_form_upper(M, s, smax)
         if closed is not None:
-            (beta, r), sc, method = closed
-            known = None if r is None else (sc, beta, r)
+            (beta, resid), sc, method = closed
         else:
             sq = square_form(s)
             goal = max(lo * (1 + rtol), target) / smax
@@ -317,8 +316,7 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
             cand = _scalings_from_state(sq, state, smax)
             cert = _certify(M, cand, smax)
             if cert is not None and cert[0] < beta:
-                (beta, r), sc = cert, cand
-                known = (sc, beta, r)
+                (beta, resid), sc = cert, cand
                 method = ("D-G scaling" if s.has_real else "D scaling") + (
                     " (full blocks)" if state.full else " (diagonal)")
                 if full and full_skipped(sq):
@@ -326,11 +324,14 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
                                f"parameters > {FULL_MAX_PARAMS})")
     if sc is triv:
         beta = smax * _INFLATE
-    beta = max(beta, lo)
+    if lo > beta:
+        beta, resid = lo, None
     if small is not None:
-        beta, method = _exact_test(small, upper, beta, lo, method)
-    same = known is not None and known[0] is sc and known[1] == beta
-    resid = known[2] if same else sc.residual(M, beta)
+        exact, method = _exact_test(small, upper, beta, lo, method)
+        if exact != beta:
+            beta, resid = exact, None
+    if resid is None:
+        resid = sc.residual(M, beta)
     dn = None if delta is None else delta * smax
     return MuBounds(float(beta), float(lo), delta, sc, s, smax, resid, method,
                     (state, dn))

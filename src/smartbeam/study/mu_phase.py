@@ -22,7 +22,7 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
 from .._cores import one_blas_thread, usable_cores
-from .._pool import pool_context
+from .._pool import ANALYSIS_MODULES, pool_context
 from ..errors import Failure, SmartBeamError
 from ..systems._ss import as_arrays
 from ..systems.uncertain import uncertain_plant
@@ -130,16 +130,9 @@ def _arrays(K):
     return (k.A, k.B, k.C, k.D)
 
 
-#: what a worker needs: imported by the forkserver before it forks the workers
-#: (:mod:`smartbeam._pool`), and by :func:`_warm_up` where there is no forkserver. This module
-#: imports them only inside the tasks, so that the caller reaches the point where it hands
-#: out the analyses without importing them first.
-ANALYSIS_MODULES = ("smartbeam.robust.margins", "smartbeam.robust.performance",
-                    "smartbeam.robust.sampling", "smartbeam.design.wcgain")
-
-
 def _warm_up() -> None:
-    """Import the analysis modules in a fresh worker (overlaps the model and design phases)."""
+    """Import the analysis modules (:data:`smartbeam._pool.ANALYSIS_MODULES`) in a fresh
+    worker, where no forkserver preloaded them (overlaps the model and design phases)."""
     import importlib
 
     for name in ANALYSIS_MODULES:
