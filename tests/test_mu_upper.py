@@ -185,8 +185,10 @@ def test_full_scaling_newton_system_matches_the_direct_entry_formula():
     from smartbeam.robust._mu_scalings import normalize, param_for
 
     rng = np.random.default_rng(0)
-    for kinds, sizes in ((("r", "r", "f"), (3, 2, 2)), (("f", "r", "c", "r"), (2, 3, 2, 1))):
+    for kinds, sizes in ((("r", "r", "f"), (3, 2, 2)), (("f", "r", "c", "r"), (2, 3, 2, 1)),
+                         (("c", "f", "f", "r"), (3, 1, 2, 2)), (("r", "r"), (1, 4))):
         par = param_for(kinds, sizes, True)
+        assert par.mapD.aligned and par.mapG.aligned      # the gathers' layout is used
         N = par.N
         M = (rng.standard_normal((N, N)) + 1j * rng.standard_normal((N, N))) / N
         x = np.zeros(par.size)
@@ -215,3 +217,31 @@ def test_full_scaling_newton_system_matches_the_direct_entry_formula():
                 H[i, j] += np.real(np.trace(Di @ di @ Di @ dj))
         H[par.pD:, par.pD:] += (2.0 / (1e8 - x[par.pD:] @ x[par.pD:])) * np.eye(par.pG)
         np.testing.assert_allclose(K[:p, :p], H, rtol=1e-9, atol=1e-9 * np.abs(H).max())
+
+
+def test_large_newton_step_by_cholesky_equals_the_lu_of_the_kkt_system():
+    """Above 64 parameters the Newton step eliminates tr D = N by a Cholesky factorization
+    of the Hessian block (reused buffers): the same step as the LU of the KKT system."""
+    from smartbeam.robust._mu_barrier import Barrier, _solve_kkt
+    from smartbeam.robust._mu_scalings import Work, normalize, param_for
+
+    rng = np.random.default_rng(3)
+    par = param_for(("r", "c", "f"), (5, 4, 3), True)
+    N = par.N
+    M = crandn(rng, N, N) / N
+    x = np.zeros(par.size)
+    x[:par.pD] = np.linalg.lstsq(par.CD.real, np.eye(N)[par.rD, par.cD], rcond=None)[0]
+    x = normalize(par, x)
+    Dk = par.mats(x)[0]
+    a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])
+    bar = Barrier(par, M, Dk, 2.0, 1e8, a)
+    z = np.concatenate([x, [5.0]])
+    _, fac = bar.value(z, 10.0)
+    K, grad = bar.kkt_entries(z, 10.0, fac)
+    assert K.size > 4096
+    np.linalg.cholesky(K[:-1, :-1])       # the Hessian block is positive definite: no fallback
+    d_lu, dec_lu = _solve_kkt(K.copy(), grad)
+    d_ch, dec_ch = _solve_kkt(K, grad, Work())
+    assert abs(a @ d_ch[:par.pD]) < 1e-10 * np.abs(d_ch).max()     # tr D stays fixed
+    assert_allclose(d_ch, d_lu, rtol=1e-8, atol=1e-10 * np.abs(d_lu).max())
+    assert_allclose(dec_ch, dec_lu, rtol=1e-8)

@@ -12,18 +12,20 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from ._mu_scalings import EPS, Param
+from ._mu_scalings import EPS, Param, Work, sandwich
 
 __all__ = ["Barrier", "center"]
 _potrf, _potri = sla.lapack.zpotrf, sla.lapack.zpotri
 _gesv = sla.lapack.dgesv
+_potrf_d, _potrs_d = sla.lapack.dpotrf, sla.lapack.dpotrs
 
 
 class Barrier:
     """phi(x, s) = tau s - log det(s Dk - A(x) + b D(x)) - log det D(x) - log(R2 - |g|^2)."""
 
-    def __init__(self, par: Param, M, Dk, b, R2, a):
+    def __init__(self, par: Param, M, Dk, b, R2, a, work: Work | None = None):
         self.par, self.M, self.Mh, self.Dk, self.b, self.R2 = par, M, M.conj().T, Dk, b, R2
+        self.work = Work() if work is None else work     # scratch of the full Hessian
         self.a = a                 # normalization a @ x[:pD] = N
         self.dk = np.real(np.diag(Dk)).copy()
 
@@ -129,7 +131,8 @@ class Barrier:
 
     def newton_entries(self, z, tau, fac):
         """:meth:`newton` for any parametrization (entry lists; full Hermitian blocks)."""
-        return _solve_kkt(*self.kkt_entries(z, tau, fac))
+        K, grad = self.kkt_entries(z, tau, fac)
+        return _solve_kkt(K, grad, self.work if K.size > 4096 else None)
 
     def kkt_entries(self, z, tau, fac):
         """(KKT matrix, gradient) of :meth:`newton_entries`.
@@ -138,64 +141,106 @@ class Barrier:
         N x N matrices W = S^-1, X = W M^*, X^*, Y = M X; F[c2, r1] is the transpose of the
         gather F[c1, r2], so each matrix is gathered once (over the D entries; the G blocks
         are slices when the G entries are the first D entries, else gathered likewise).
+        They map to the parameters by :class:`EntryMap` gathers, Re(C^T H C); the barrier
+        of D - h (a @ x) I adds the rank-two correction of its shift (h = EPS / N).
         """
         par, M, Mh, Dk, t = self.par, self.M, self.Mh, self.Dk, self.b
         Ls, Ld, q = fac
         N = par.N
-        I = np.eye(N)
-        W = sla.cho_solve((Ls, True), I, check_finite=False)
-        Di = (np.diag(1.0 / Ld) if Ld.ndim == 1          # diagonal D: Ld = d - shift
-              else sla.cho_solve((Ld, True), I, check_finite=False))
+        W = _inverse(Ls)
+        Di = (np.diag(1.0 / Ld).astype(complex) if Ld.ndim == 1   # diagonal D: Ld = d - shift
+              else _inverse(Ld))
         X = W @ Mh
         Xs = X.conj().T
         Y = M @ X
         Q = W @ Dk @ W
-        f = par.fD
-        Wa, Xa, Xsa, Ya = (np.ascontiguousarray(F).ravel().take(f) for F in (W, X, Xs, Y))
-        WaT, XaT, XsaT, YaT = (np.ascontiguousarray(F.T) for F in (Wa, Xa, Xsa, Ya))
-        XXs = Xa * XsaT
-        HDD = (t * t) * (Wa * WaT) - t * (XXs + XXs.T) + Ya * YaT
+        f, wk = par.fD, self.work
+        nD = len(par.rD)
+        Wa, Xa, Xsa, Ya, Dia = (_gather(F, f, wk, key)
+                                for F, key in zip((W, X, Xs, Y, Di), "wxsyd", strict=True))
+        HDD, T1, T2, H2 = (wk.get(key, (nD, nD)) for key in ("H", "T1", "T2", "H2"))
+        np.multiply(Wa, Wa.T, out=HDD)
+        HDD *= t * t
+        np.multiply(Xa, Xsa.T, out=T1)
+        np.add(T1, T1.T, out=T2)
+        T2 *= t
+        HDD -= T2
+        np.multiply(Ya, Ya.T, out=T1)
+        HDD += T1
+        np.multiply(Dia, Dia.T, out=H2)
+        HDD += H2
         rc = (par.cD, par.rD)
-        gD = -(t * W - Y)[rc]
-        hsD = (t * Q - M @ Q @ Mh)[rc]
-        CDT, CDeT = par.sDT, par.sDeT
-        Dia = np.ascontiguousarray(Di).ravel().take(f)
+        mD, a, h, dg = par.mapD, par.a, EPS / N, par.diag_D
         p, pD = par.size, par.pD
-        K = np.zeros((p + 2, p + 2))
-        K[:pD, :pD] = (_sandwich_sym(CDT, HDD) + _sandwich_sym(CDeT, Dia * Dia.T))
+        K = np.zeros((p + 2, p + 2)) if p < 62 else wk.get("K", (p + 2, p + 2), float)
+        K[p:] = K[:, p:] = 0.0
+        Hd = H2[:, dg].sum(axis=1)
+        u = h * mD.vec_re(Hd) - (0.5 * h * h * float(np.real(Hd[dg].sum()))) * a
+        K[:pD, :pD] = sandwich(mD, HDD, mD, wk, "DD")
+        K[:pD, :pD] -= np.outer(u, a) + np.outer(a, u)
         grad = np.empty(p + 1)
-        grad[:pD] = np.real(CDT @ gD) - np.real(CDeT @ Di[rc])
-        K[:pD, p] = K[p, :pD] = np.real(CDT @ hsD)
+        v = Di[rc]
+        grad[:pD] = (mD.vec_re(Y[rc] - t * W[rc]) - mD.vec_re(v)
+                     + (h * float(np.real(v[dg].sum()))) * a)
+        K[:pD, p] = K[p, :pD] = mD.vec_re((t * Q - M @ Q @ Mh)[rc])
         if par.pG:
-            CGT = par.sGT
-            if par.g_prefix:             # G entries = the first D entries
-                n = len(par.rG)
-                gw, gx, gxs, gy = (A[:n, :n] for A in (Wa, Xa, Xsa, Ya))
-                gwT, gxT, gxsT, gyT = (A[:n, :n] for A in (WaT, XaT, XsaT, YaT))
-                dw, dx, dxs, dy = (A[:, :n] for A in (Wa, Xa, Xsa, Ya))
-                dwT, dxT, dxsT, dyT = (A[:, :n] for A in (WaT, XaT, XsaT, YaT))
-            else:                        # the same gathers over the G entries
-                fl = [np.ascontiguousarray(F).ravel() for F in (W, X, Xs, Y)]
-                gw, gx, gxs, gy = (v.take(par.fG) for v in fl)
-                gwT, gxT, gxsT, gyT = (A.T for A in (gw, gx, gxs, gy))
-                dw, dx, dxs, dy = (v.take(par.fDG) for v in fl)
-                dwT, dxT, dxsT, dyT = (v.take(par.fGD).T for v in fl)
-            HGG = gy * gwT + gw * gyT - gxs * gxsT - gx * gxT
-            HDG = -1j * (t * (dw * dxsT) - t * (dx * dwT) - dxs * dyT + dy * dxT)
-            rc = (par.cG, par.rG)
-            xg = z[pD:-1]
-            den = self.R2 - q
-            grad[pD:p] = np.real(CGT @ (1j * (Xs - X)[rc])) + 2.0 * xg / den
-            H22 = _sandwich_sym(CGT, HGG) + (4.0 / den**2) * np.outer(xg, xg)
-            H22.flat[::p - pD + 1] += 2.0 / den
-            K[pD:p, pD:p] = H22
-            K[:pD, pD:p] = _sandwich(CDT, HDG, CGT)
-            K[pD:p, :pD] = K[:pD, pD:p].T
-            K[pD:p, p] = K[p, pD:p] = np.real(CGT @ (-1j * (M @ Q - Q @ Mh)[rc]))
+            self._kkt_g(K, grad, z, q, (W, X, Xs, Y, Q), (Wa, Xa, Xsa, Ya))
         K[p, p] = np.real(np.sum(Q * Dk.T))
         K[:pD, p + 1] = K[p + 1, :pD] = self.a
         grad[p] = tau - np.real(np.sum(W * Dk.T))
         return K, grad
+
+
+    def _kkt_g(self, K, grad, z, q, mats, gathered):
+        """The G rows of :meth:`kkt_entries` (real blocks), in place."""
+        par, M, Mh, t, wk = self.par, self.M, self.Mh, self.b, self.work
+        W, X, Xs, Y, Q = mats
+        p, pD, nD, nG = par.size, par.pD, len(par.rD), len(par.rG)
+        if par.g_prefix:             # G entries = the first D entries
+            gw, gx, gxs, gy = (A[:nG, :nG] for A in gathered)
+            dw, dx, dxs, dy = (A[:, :nG] for A in gathered)
+            dwT, dxT, dxsT, dyT = (A[:nG].T for A in gathered)
+        else:                        # the same gathers over the G entries
+            Fk = tuple(zip((W, X, Xs, Y), "wxsy", strict=True))
+            gw, gx, gxs, gy = (_gather(F, par.fG, wk, "g" + k) for F, k in Fk)
+            dw, dx, dxs, dy = (_gather(F, par.fDG, wk, "d" + k) for F, k in Fk)
+            dwT, dxT, dxsT, dyT = (_gather(F, par.fGD, wk, "e" + k).T for F, k in Fk)
+        HGG, T = wk.get("HGG", (nG, nG)), wk.get("TG", (nG, nG))
+        np.multiply(gy, gw.T, out=HGG)
+        np.multiply(gw, gy.T, out=T)
+        HGG += T
+        np.multiply(gxs, gxs.T, out=T)
+        HGG -= T
+        np.multiply(gx, gx.T, out=T)
+        HGG -= T
+        HDG, T = wk.get("HDG", (nD, nG)), wk.get("TDG", (nD, nG))
+        np.multiply(dw, dxsT, out=HDG)           # HDG = -j (t (dw dxs^T - dx dw^T) ...)
+        np.multiply(dx, dwT, out=T)
+        HDG -= T
+        HDG *= t
+        np.multiply(dxs, dyT, out=T)
+        HDG -= T
+        np.multiply(dy, dxT, out=T)
+        HDG += T
+        HDG *= -1j
+        mD, mG, rc = par.mapD, par.mapG, (par.cG, par.rG)
+        xg = z[pD:-1]
+        den = self.R2 - q
+        grad[pD:p] = mG.vec_re(1j * (Xs - X)[rc]) + 2.0 * xg / den
+        K[pD:p, pD:p] = sandwich(mG, HGG, mG, wk, "GG")
+        K[pD:p, pD:p] += (4.0 / den**2) * np.outer(xg, xg)
+        K[pD:p, pD:p].flat[::p - pD + 1] += 2.0 / den
+        K[:pD, pD:p] = sandwich(mD, HDG, mG, wk, "DG")
+        K[pD:p, :pD] = K[:pD, pD:p].T
+        K[pD:p, p] = K[p, pD:p] = mG.vec_re(-1j * (M @ Q - Q @ Mh)[rc])
+
+
+def _gather(F, idx, work, key):
+    """F.ravel()[idx]: large gathers into ``work``'s array ``key`` (no fresh pages)."""
+    v = np.ascontiguousarray(F).ravel()
+    if idx.size < 4096:
+        return v.take(idx)
+    return np.take(v, idx, out=work.get(key, idx.shape))
 
 
 def _inverse(L):
@@ -207,24 +252,31 @@ def _inverse(L):
     return W
 
 
-def _solve_kkt(K, grad):
-    """Newton step of the equality-constrained (tr D fixed) system, and its decrement."""
+def _solve_kkt(K, grad, work: Work | None = None):
+    """Newton step of the equality-constrained (tr D fixed) system, and its decrement.
+
+    With ``work`` (large systems): the Hessian block H = K[:-1, :-1] is positive definite
+    (a barrier's Hessian), so the step is dz = y1 - (a.y1 / a.y2) y2 with H [y1 y2] = [-g a]
+    by one Cholesky factorization of a reused Fortran-order copy (half an LU's work, no
+    fresh pages); the LU of K if that factorization fails."""
+    if work is not None:
+        n = len(grad)
+        B = work.get("chol", (n, n), float)
+        np.copyto(B, K[:n, :n].T)              # B.T: H in Fortran order
+        L, info = _potrf_d(B.T, lower=1, overwrite_a=1, clean=0)
+        if info == 0:
+            a = K[:n, n]
+            Y, info = _potrs_d(L, np.column_stack([-grad, a]), lower=1)
+            if info == 0:
+                y1, y2 = Y[:, 0], Y[:, 1]
+                dz = y1 - (float(a @ y1) / float(a @ y2)) * y2
+                return dz, float(-grad @ dz)
     rhs = np.concatenate([-grad, [0.0]])
     _, _, dz, info = _gesv(K, rhs)
     if info != 0:
         dz = np.linalg.lstsq(K, rhs, rcond=None)[0]
     dz = dz[:-1]
     return dz, float(-grad @ dz)
-
-
-def _sandwich_sym(CT, H):
-    """Re(C^T H C) for a (complex) symmetric H: H^T = H, so no transposed copy."""
-    return np.real(np.asarray(CT @ (CT @ H).T))
-
-
-def _sandwich(LT, H, RT):
-    """Re(L^T H R) for L^T and R^T (sparse or dense)."""
-    return np.real(np.asarray(LT @ (RT @ H.T).T))
 
 
 def center(bar: Barrier, z, tau, val, fac, budget, dec_tol=1e-2, s_stop=-np.inf):

@@ -11,13 +11,15 @@ from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
-import scipy.sparse as sp
 
 from ._square import Square
 
 #: relative lower bound on D kept by the barrier: D - EPS (tr D / N) I > 0
 EPS = 1e-8
-__all__ = ["EPS", "Param", "param_for", "lam_max", "lam_max_diag", "full_size", "normalize"]
+#: entry maps with at most this many entries are applied as dense products
+DENSE_MAP = 64
+__all__ = ["EPS", "EntryMap", "Param", "Work", "sandwich", "param_for", "lam_max",
+           "lam_max_diag", "full_size", "normalize"]
 
 
 class Param:
@@ -25,18 +27,21 @@ class Param:
 
     def __init__(self, kinds, sizes, full: bool):
         ends = np.cumsum([0, *sizes])
-        d_ent, g_ent = [], []          # (row, col, param, value)
-        pD = pG = 0
-        for kind, k, start in zip(kinds, sizes, ends[:-1], strict=True):
-            if kind == "f":
-                d_ent += [(start + i, start + i, pD, 1.0) for i in range(k)]
-                pD += 1
-                continue
-            ent, pD = _block_entries(start, k, pD, full)
-            d_ent += ent
-            if kind == "r":
-                ent, pG = _block_entries(start, k, pG, full)
-                g_ent += ent
+        if full:
+            d_ent, g_ent, pD, pG = _full_entries(kinds, sizes, ends)
+        else:
+            d_ent, g_ent = [], []          # (row, col, param, value)
+            pD = pG = 0
+            for kind, k, start in zip(kinds, sizes, ends[:-1], strict=True):
+                if kind == "f":
+                    d_ent += [(start + i, start + i, pD, 1.0) for i in range(k)]
+                    pD += 1
+                    continue
+                d_ent += [(start + i, start + i, pD + i, 1.0) for i in range(k)]
+                pD += k
+                if kind == "r":
+                    g_ent += [(start + i, start + i, pG + i, 1.0) for i in range(k)]
+                    pG += k
         self.N, self.full, self.pD, self.pG = int(ends[-1]), full, pD, pG
         self.rD, self.cD, self.CD = _entries(d_ent, pD)
         self.rG, self.cG, self.CG = _entries(g_ent, pG)
@@ -44,7 +49,6 @@ class Param:
         self.a = np.real(self.CD[diag].sum(axis=0))           # tr of each D basis matrix
         # D (diagonal) of the padded problem as a function of x: used to fit starting points
         # D - EPS (tr D / N) I: the barrier keeps D well conditioned (cond <= ~N / EPS)
-        self.CDe = self.CD - (EPS / self.N) * np.outer(diag, self.a)
         self.Ddiag = np.zeros((self.N, pD))
         np.add.at(self.Ddiag, self.rD[diag], np.real(self.CD[diag]))
         self.Ddiag_e = self.Ddiag - (EPS / self.N) * self.a[None, :]
@@ -56,10 +60,11 @@ class Param:
                           and np.array_equal(self.Ddiag, np.eye(self.N)))
         self.eye_G = bool(self.Gdiag.shape[0] == self.Gdiag.shape[1]
                           and np.array_equal(self.Gdiag, np.eye(self.N)))
-        # transposes for the Hessian products C^T H C: sparse (<= 2 nonzeros per row of C)
-        # for full blocks, dense for the diagonal parametrization
-        tr = (lambda C: sp.csr_matrix(C.T)) if full else (lambda C: np.ascontiguousarray(C.T))
-        self.sDT, self.sDeT, self.sGT = tr(self.CD), tr(self.CDe), tr(self.CG)
+        # the maps x -> entries for the Hessian products Re(C^T H C) (<= 2 entries per
+        # parameter, except d I on a full block)
+        self.mapD = EntryMap(self.CD, self.rD, self.cD)
+        self.mapG = EntryMap(self.CG, self.rG, self.cG)
+        self.diag_D = np.flatnonzero(diag)       # the diagonal entries of D (the shift)
         # flat (C order) indices F[c1, r2] of the D entry pairs (e1 = (r1, c1), e2 = (r2, c2));
         # the Hessian's other factor F[c2, r1] is the transpose of the same gather, and when
         # the G entries are the first D entries (real blocks first) every G block is a slice
@@ -97,20 +102,167 @@ class Param:
         return D, G
 
 
-def _block_entries(start: int, k: int, p: int, full: bool):
-    """Entries of a k x k Hermitian block: X real k x k -> (X+X^T)/2 + j(X-X^T)/2."""
-    ent = []
-    if not full:
-        return [(start + i, start + i, p + i, 1.0) for i in range(k)], p + k
-    for i in range(k):
-        for j in range(k):
-            q = p + i * k + j
-            if i == j:
-                ent.append((start + i, start + i, q, 1.0))
-            else:
-                ent += [(start + i, start + j, q, 0.5 + 0.5j),
-                        (start + j, start + i, q, 0.5 - 0.5j)]
-    return ent, p + k * k
+class Work:
+    """Scratch arrays of one optimization, reused across its Newton steps (a fresh large
+    temporary per step costs its page faults: measured 3.6x the arithmetic of the
+    full-scaling Hessian on the paper's 28 x 28 problem). Local to one call: thread-safe."""
+
+    def __init__(self):
+        self._arrays: dict = {}
+
+    def coefficients(self, key: str, A, B):
+        """(P, Q) of :func:`sandwich` for the maps A, B (built once per optimization)."""
+        pq = self._arrays.get(key + "PQ")
+        if pq is None:
+            a1, a2, b1, b2 = A.a1[:A.n1], A.a2[:A.n1], B.a1[:B.n1], B.a2[:B.n1]
+            pq = self._arrays[key + "PQ"] = (np.outer(a1, b1) + np.outer(a2, b2).conj(),
+                                             np.outer(a1, b2).conj() + np.outer(a2, b1))
+        return pq
+
+    def get(self, key: str, shape: tuple, dtype=complex) -> np.ndarray:
+        a = self._arrays.get(key)
+        if a is None or a.shape != shape or a.dtype != dtype:
+            a = self._arrays[key] = np.empty(shape, dtype)
+        return a
+
+
+def sandwich(A: EntryMap, H, B: EntryMap, work: Work, key: str):
+    """Re(C_A^T H C_B), the parameter-space block of an entry-space Hessian block ``H``.
+
+    For Hermitian-preserving forms (every block of the mu barrier's Hessian), transposing
+    both entries conjugates: H[s(e1), s(e2)] = conj H[e1, e2]. On the aligned layout
+    (entry q = parameter q, coefficients a1 on it and a2 on its transpose s(q)) the four
+    terms of C^T H C therefore reduce to Re(P o H) + Re(Q o H[s, :]) with the constant
+    P = a1 b1^T + conj(a2 b2^T), Q = conj(a1 b2^T) + a2 b1^T: one row gather instead of
+    four. Multi-entry parameters (d I on full blocks) are dense rows and columns.
+    """
+    if not (A.aligned and B.aligned):
+        return A.left_re(B.right(H, work, key), work, key + "2")
+    n, m = A.n1, B.n1
+    P, Q = work.coefficients(key, A, B)
+    out = work.get(key + "K", (A.p, B.p), float)
+    T, Hs = work.get(key + "T", (n, m)), work.get(key + "S", (n, m))
+    Hm = H[:, :m]
+    np.multiply(P, Hm[:n], out=T)
+    np.take(Hm, A.sigma, axis=0, out=Hs)
+    Hs *= Q
+    T += Hs
+    out[:n, :m] = T.real
+    if A.multi.size:
+        out[n:] = B.right(A.Cm.T @ H, work, key + "r").real
+    if B.multi.size:
+        X = H @ B.Cm
+        out[:n, m:] = np.real(X[:n] * A.a1c[:n] + X[A.sigma] * A.a2c[:n])
+    return out
+
+
+class EntryMap:
+    """The linear map of a :class:`Param` from its parameters to the entries (``rows``,
+    ``cols``) of D (or G), ``entries = C @ x``, applied by gathers: a parameter touches a
+    diagonal entry or the pair (i, j), (j, i) of a Hermitian block, except ``d I`` on a
+    full block, whose columns are kept dense (``multi``)."""
+
+    def __init__(self, C, rows, cols):
+        n, p = C.shape
+        self.p = p
+        self.e1, self.e2 = np.zeros(p, dtype=int), np.zeros(p, dtype=int)
+        self.a1, self.a2 = np.zeros(p, dtype=complex), np.zeros(p, dtype=complex)
+        multi = []
+        for q in range(p):
+            nz = np.flatnonzero(C[:, q])
+            if len(nz) > 2 or (len(nz) == 2 and (rows[nz[0]] != cols[nz[1]]
+                                                  or cols[nz[0]] != rows[nz[1]])):
+                multi.append(q)
+                continue
+            if len(nz) == 2 and nz[1] == q:      # the parameter's own entry first
+                nz = nz[::-1]
+            if len(nz):
+                self.e1[q], self.a1[q] = nz[0], C[nz[0], q]
+                self.e2[q] = nz[-1]
+                if len(nz) == 2:
+                    self.a2[q] = C[nz[1], q]
+        self.multi = np.array(multi, dtype=int)
+        self.Cm = np.ascontiguousarray(C[:, self.multi])
+        # the layout of _full_entries: entry q is parameter q's own for q < n1, the
+        # others are the trailing multi-entry parameters; sigma = the transposed entry
+        self.n1 = p - len(multi)
+        self.aligned = bool(np.array_equal(self.e1[:self.n1], np.arange(self.n1))
+                            and np.array_equal(self.multi, np.arange(self.n1, p))
+                            and (self.e2[:self.n1] < self.n1).all())
+        self.sigma = self.e2[:self.n1]
+        # small maps: one dense product beats the gathers' call overhead
+        self.C = np.ascontiguousarray(C) if n <= DENSE_MAP else None
+        self.a1c, self.a2c = self.a1[:, None], self.a2[:, None]
+
+    def right(self, H, work, key):
+        """H @ C for an (m, n) array H (complex), into ``work``'s array ``key``."""
+        if self.C is not None:
+            return H @ self.C
+        m = H.shape[0]
+        out = work.get(key, (m, self.p))
+        tmp = work.get(key + "'", (m, self.p))
+        np.take(H, self.e1, axis=1, out=out)
+        out *= self.a1
+        np.take(H, self.e2, axis=1, out=tmp)
+        tmp *= self.a2
+        out += tmp
+        if self.multi.size:
+            out[:, self.multi] = H @ self.Cm
+        return out
+
+    def left_re(self, HC, work, key):
+        """Re(C^T HC) for an (n, k) array HC, into ``work``'s arrays ``key``."""
+        if self.C is not None:
+            return (self.C.T @ HC).real
+        k = HC.shape[1]
+        out = work.get(key, (self.p, k))
+        tmp = work.get(key + "'", (self.p, k))
+        np.take(HC, self.e1, axis=0, out=out)
+        out *= self.a1c
+        np.take(HC, self.e2, axis=0, out=tmp)
+        tmp *= self.a2c
+        out += tmp
+        if self.multi.size:
+            out[self.multi] = self.Cm.T @ HC
+        return out.real
+
+    def vec_re(self, v):
+        """Re(C^T v) for an entry vector v."""
+        out = np.real(v[self.e1] * self.a1 + v[self.e2] * self.a2)
+        if self.multi.size:
+            out[self.multi] = np.real(v @ self.Cm)
+        return out
+
+
+def _full_entries(kinds, sizes, ends):
+    """Entries (row, col, param, value) of the full Hermitian parametrization, laid out for
+    the Hessian's gathers (:func:`sandwich`): the parameters of the real blocks, then of the
+    complex repeated ones, then d I of each full block; a k x k block's parameter X_ij
+    gives (X_ij + X_ji)/2 + j(X_ij - X_ji)/2 at (i, j). Entry q is parameter q's own
+    (i, j) (listed first, in parameter order), then come the transposes (all listed by
+    then) and the full blocks' diagonals; G (real blocks) has D's first entries."""
+    order = [b for kind in "rcf" for b, kb in enumerate(kinds) if kb == kind]
+    first, second, multi, g_first, g_second = [], [], [], [], []
+    pD = pG = 0
+    for b in order:
+        kind, k, start = kinds[b], sizes[b], int(ends[b])
+        if kind == "f":
+            multi += [(start + i, start + i, pD, 1.0) for i in range(k)]
+            pD += 1
+            continue
+        for i in range(k):
+            for j in range(k):
+                r, c = start + i, start + j
+                one = [(r, c, 1.0 if i == j else 0.5 + 0.5j)]
+                two = [] if i == j else [(c, r, 0.5 - 0.5j)]
+                first += [(r_, c_, pD, v) for r_, c_, v in one]
+                second += [(r_, c_, pD, v) for r_, c_, v in two]
+                pD += 1
+                if kind == "r":
+                    g_first += [(r_, c_, pG, v) for r_, c_, v in one]
+                    g_second += [(r_, c_, pG, v) for r_, c_, v in two]
+                    pG += 1
+    return first + second + multi, g_first + g_second, pD, pG
 
 
 def _entries(ent, p):

@@ -32,7 +32,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from ._mu_barrier import Barrier, center
-from ._mu_scalings import Param, full_size, normalize, param_for
+from ._mu_scalings import Param, Work, full_size, normalize, param_for
 from ._square import Square
 
 #: barrier: first gap S0 b, weight factor MU, centering decrement DEC; next level's gap
@@ -122,14 +122,15 @@ def to_full(sq: Square, st: UpperState) -> UpperState:
     return UpperState(True, x, st.lam, t=st.t)
 
 
-def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget, centered=False):
+def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget, centered=False,
+           work=None):
     """One level: the barrier path of psi(b) from x (D_k = D(x), lambda(x) = lam) at
     barrier gap ``gap``, tightened by MU until accurate enough for the outer iteration.
 
     Returns (z, fac, tau, Dk, infeasible, steps); ``fac`` is None if the start failed."""
     Dk = par.mats(x)[0]
     a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])     # tr(D_k^-1 D(x)) = a @ x
-    bar = Barrier(par, M, Dk, b, R2, a)
+    bar = Barrier(par, M, Dk, b, R2, a, work)
     deg = 2 * par.N + 1
     scale = max(abs(b), abs(lam), 1e-300)     # b may be a target far below lam (or ~0)
     g = min(max(gap, 1e-3 * tol * scale), S0 * scale)
@@ -188,12 +189,13 @@ def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
     R2 = max(1e8 * N, 1e2 * float(x[par.pD:] @ x[par.pD:]))
     b = target2 if 0 < target2 < lam else lam
     gap = S0 * abs(b)
+    work = Work()                 # the full Hessian's scratch, shared by the levels
     for _ in range(outer):
         if best_lam < max(target2, 0.0) or used >= max_newton or time.monotonic() > deadline:
             break                 # lambda < 0: the LMI holds at beta = 0, the bound is 0
         prev = best_lam
         z, fac, tau, Dk, infeasible, k = _level(par, M, best_x, prev, b, gap, R2, tol,
-                                                target2, max_newton - used, centered)
+                                                target2, max_newton - used, centered, work)
         used += k
         if fac is None:           # the barrier could not start (a target level ~0): go on
             if b == prev:         # from the achieved value, else stop
