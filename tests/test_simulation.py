@@ -321,8 +321,12 @@ def test_modal_chunks_agree_with_stepping(model, plant1, K2, monkeypatch, force)
     slow = sb.simulate(model, sb.Impulse(force=force), **kw)
     n_chunks = -(-fast.time.size // _engine.CHUNK)
     assert n_chunks >= 3
-    # saturation in the first chunk: that chunk is stepped, the quiet later ones are modal
-    assert calls["modal"] == (n_chunks if force == 1.0 else n_chunks - 1)
+    # the chunks whose commands saturate are stepped, the quiet ones are modal
+    cmd = np.asarray(fast.voltage_command).reshape(fast.time.size, -1)
+    saturated = np.flatnonzero((np.abs(cmd) > 500.0).any(axis=1))
+    stepped = np.unique(saturated // _engine.CHUNK).size
+    assert (stepped > 0) == (force == 70.0)
+    assert calls["modal"] == n_chunks - stepped
     assert (force == 70.0) == (fast.saturated_fraction > 0)
     for name in ("tip", "voltage", "voltage_command"):
         a, b = getattr(fast, name), getattr(slow, name)

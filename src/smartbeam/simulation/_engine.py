@@ -40,7 +40,7 @@ from ..errors import ConvergenceError
 
 __all__ = ["Discrete", "build", "run", "closed_loop_matrix", "first_order_scan"]
 
-CHUNK = 2048
+CHUNK = 1024
 BLOWUP = 1e100
 #: eigenvector-matrix condition number above which chunks are always stepped
 MAX_COND = 1e6
