@@ -245,3 +245,30 @@ def test_large_newton_step_by_cholesky_equals_the_lu_of_the_kkt_system():
     assert abs(a @ d_ch[:par.pD]) < 1e-10 * np.abs(d_ch).max()     # tr D stays fixed
     assert_allclose(d_ch, d_lu, rtol=1e-8, atol=1e-10 * np.abs(d_lu).max())
     assert_allclose(dec_ch, dec_lu, rtol=1e-8)
+
+
+@settings(max_examples=25, deadline=None)
+@given(kinds=KINDS, seed=st.integers(0, 10**6), full=st.booleans())
+def test_the_damped_newton_step_passes_the_line_search(kinds, seed, full):
+    """phi is self-concordant: the step 1/(1 + lambda) along the Newton direction is
+    feasible and passes the Armijo test with 0.25, which bounds the line search's trials."""
+    rng = np.random.default_rng(seed)
+    par = param_for(tuple(k for k, _ in kinds), tuple(n for _, n in kinds), full)
+    M = crandn(rng, par.N, par.N)
+    M /= np.linalg.norm(M, 2)
+    x = np.zeros(par.size)
+    x[:par.pD] = np.linalg.lstsq(par.CD.real, np.eye(par.N)[par.rD, par.cD], rcond=None)[0]
+    x = normalize(par, x)
+    x[par.pD:] = 0.3 * rng.standard_normal(par.pG)
+    Dk = par.mats(x)[0]
+    a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])
+    bar = Barrier(par, M, Dk, rng.uniform(0.3, 2.0), 1e8 * par.N, a)
+    tau = float(rng.uniform(0.1, 100.0))
+    z = np.concatenate([x, [5.0]])
+    val, fac = bar.value(z, tau)
+    assert np.isfinite(val)
+    dz, dec = bar.newton(z, tau, fac)
+    assert dec > 0
+    t = 1.0 / (1.0 + np.sqrt(dec))
+    v2, _ = bar.value(z + t * dz, tau)
+    assert v2 <= val - 0.25 * t * dec + 1e-9 * abs(val)

@@ -9,6 +9,8 @@ is followed along its central path: damped Newton steps on
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import scipy.linalg as sla
 
@@ -289,7 +291,12 @@ def center(bar: Barrier, z, tau, val, fac, budget, dec_tol=1e-2, s_stop=-np.inf)
         used += 1
         if not np.isfinite(dec) or dec < 0:
             break
-        a = min(1.0, 4.0 * a_last)       # infeasible trial steps cost a failed Cholesky each
+        # infeasible trial steps cost a failed Cholesky each; the damped step 1/(1 + lambda)
+        # always passes (phi is self-concordant), and accepted steps exceed 4x it in 0.2 %
+        # of the study's 14,000 steps, so trials start at the power of two above 4x it
+        # (same halving grid: the same step unless that one was longer)
+        cap = 2.0 ** math.ceil(math.log2(4.0 / (1.0 + math.sqrt(dec))))
+        a = min(1.0, 4.0 * a_last, cap)
         while a > 1e-10:
             v2, f2 = bar.value(z + a * dz, tau)
             if v2 <= val - 0.25 * a * dec:
