@@ -193,6 +193,9 @@ class EntryMap:
         # small maps: one dense product beats the gathers' call overhead
         self.C = np.ascontiguousarray(C) if n <= DENSE_MAP else None
         self.a1c, self.a2c = self.a1[:, None], self.a2[:, None]
+        for arr in (self.e1, self.e2, self.a1, self.a2, self.multi, self.Cm, self.C):
+            if arr is not None:           # shared by threads through param_for's cache
+                arr.setflags(write=False)
 
     def right(self, H, work, key):
         """H @ C for an (m, n) array H (complex), into ``work``'s array ``key``."""
