@@ -166,6 +166,18 @@ def test_small_matrices_reach_ab13md(n, blocks, nblock, itype):
         assert b.upper <= slycot.ab13md(M, np.array(nblock), np.array(itype))[0] * (1 + 1e-6)
 
 
+def _barrier_at_identity(par, M, b=2.0, R2=1e8, g=None):
+    """A Barrier with D = I (normalized), G = ``g`` (zeros) and D_k = D, at s = 5."""
+    x = np.zeros(par.size)
+    x[:par.pD] = np.linalg.lstsq(par.CD.real, np.eye(par.N)[par.rD, par.cD], rcond=None)[0]
+    x = normalize(par, x)
+    if g is not None:
+        x[par.pD:] = g
+    Dk = par.mats(x)[0]
+    a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])
+    return Barrier(par, M, Dk, b, R2, a), np.concatenate([x, [5.0]]), a
+
+
 def _basis_dS(par, M, k):
     """dS/dx_k of the barrier's S = s D_k - A(x) + b D(x) at b = 2, and dD/dx_k."""
     e = np.zeros(par.size)
@@ -181,8 +193,7 @@ def test_full_scaling_newton_system_matches_the_direct_entry_formula():
     entry, on structures with and without the G-prefix layout."""
     import scipy.linalg as sla
 
-    from smartbeam.robust._mu_barrier import Barrier
-    from smartbeam.robust._mu_scalings import normalize, param_for
+    from smartbeam.robust._mu_scalings import param_for
 
     rng = np.random.default_rng(0)
     for kinds, sizes in ((("r", "r", "f"), (3, 2, 2)), (("f", "r", "c", "r"), (2, 3, 2, 1)),
@@ -191,14 +202,8 @@ def test_full_scaling_newton_system_matches_the_direct_entry_formula():
         assert par.mapD.aligned and par.mapG.aligned      # the gathers' layout is used
         N = par.N
         M = (rng.standard_normal((N, N)) + 1j * rng.standard_normal((N, N))) / N
-        x = np.zeros(par.size)
-        x[:par.pD] = np.linalg.lstsq(par.CD.real, np.eye(N)[par.rD, par.cD], rcond=None)[0]
-        x = normalize(par, x)
-        x[par.pD:] = 0.01 * rng.standard_normal(par.pG)
-        Dk = par.mats(x)[0]
-        a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])
-        bar = Barrier(par, M, Dk, 2.0, 1e8, a)
-        z = np.concatenate([x, [5.0]])
+        bar, z, _ = _barrier_at_identity(par, M, g=0.01 * rng.standard_normal(par.pG))
+        x = z[:-1]
         _, fac = bar.value(z, 10.0)
         K, grad = bar.kkt_entries(z, 10.0, fac)
         # reference: the Hessian of -log det S - log det (D - shift) by basis matrices
@@ -222,20 +227,14 @@ def test_full_scaling_newton_system_matches_the_direct_entry_formula():
 def test_large_newton_step_by_cholesky_equals_the_lu_of_the_kkt_system():
     """Above 64 parameters the Newton step eliminates tr D = N by a Cholesky factorization
     of the Hessian block (reused buffers): the same step as the LU of the KKT system."""
-    from smartbeam.robust._mu_barrier import Barrier, _solve_kkt
-    from smartbeam.robust._mu_scalings import Work, normalize, param_for
+    from smartbeam.robust._mu_barrier import _solve_kkt
+    from smartbeam.robust._mu_scalings import Work, param_for
 
     rng = np.random.default_rng(3)
     par = param_for(("r", "c", "f"), (5, 4, 3), True)
     N = par.N
     M = crandn(rng, N, N) / N
-    x = np.zeros(par.size)
-    x[:par.pD] = np.linalg.lstsq(par.CD.real, np.eye(N)[par.rD, par.cD], rcond=None)[0]
-    x = normalize(par, x)
-    Dk = par.mats(x)[0]
-    a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])
-    bar = Barrier(par, M, Dk, 2.0, 1e8, a)
-    z = np.concatenate([x, [5.0]])
+    bar, z, a = _barrier_at_identity(par, M)
     _, fac = bar.value(z, 10.0)
     K, grad = bar.kkt_entries(z, 10.0, fac)
     assert K.size > 4096
@@ -256,15 +255,9 @@ def test_the_damped_newton_step_passes_the_line_search(kinds, seed, full):
     par = param_for(tuple(k for k, _ in kinds), tuple(n for _, n in kinds), full)
     M = crandn(rng, par.N, par.N)
     M /= np.linalg.norm(M, 2)
-    x = np.zeros(par.size)
-    x[:par.pD] = np.linalg.lstsq(par.CD.real, np.eye(par.N)[par.rD, par.cD], rcond=None)[0]
-    x = normalize(par, x)
-    x[par.pD:] = 0.3 * rng.standard_normal(par.pG)
-    Dk = par.mats(x)[0]
-    a = np.real(par.CD.T @ np.linalg.inv(Dk)[par.cD, par.rD])
-    bar = Barrier(par, M, Dk, rng.uniform(0.3, 2.0), 1e8 * par.N, a)
+    bar, z, _ = _barrier_at_identity(par, M, rng.uniform(0.3, 2.0), 1e8 * par.N,
+                                     0.3 * rng.standard_normal(par.pG))
     tau = float(rng.uniform(0.1, 100.0))
-    z = np.concatenate([x, [5.0]])
     val, fac = bar.value(z, tau)
     assert np.isfinite(val)
     dz, dec = bar.newton(z, tau, fac)

@@ -197,18 +197,23 @@ class EntryMap:
             if arr is not None:           # shared by threads through param_for's cache
                 arr.setflags(write=False)
 
+    def _gathered(self, H, axis: int, work, key):
+        """a1 H[e1] + a2 H[e2] along ``axis`` (columns: H @ C, rows: C^T H)."""
+        shape = (H.shape[0], self.p) if axis == 1 else (self.p, H.shape[1])
+        a1, a2 = (self.a1, self.a2) if axis == 1 else (self.a1c, self.a2c)
+        out, tmp = work.get(key, shape), work.get(key + "'", shape)
+        np.take(H, self.e1, axis=axis, out=out)
+        out *= a1
+        np.take(H, self.e2, axis=axis, out=tmp)
+        tmp *= a2
+        out += tmp
+        return out
+
     def right(self, H, work, key):
         """H @ C for an (m, n) array H (complex), into ``work``'s array ``key``."""
         if self.C is not None:
             return H @ self.C
-        m = H.shape[0]
-        out = work.get(key, (m, self.p))
-        tmp = work.get(key + "'", (m, self.p))
-        np.take(H, self.e1, axis=1, out=out)
-        out *= self.a1
-        np.take(H, self.e2, axis=1, out=tmp)
-        tmp *= self.a2
-        out += tmp
+        out = self._gathered(H, 1, work, key)
         if self.multi.size:
             out[:, self.multi] = H @ self.Cm
         return out
@@ -217,14 +222,7 @@ class EntryMap:
         """Re(C^T HC) for an (n, k) array HC, into ``work``'s arrays ``key``."""
         if self.C is not None:
             return (self.C.T @ HC).real
-        k = HC.shape[1]
-        out = work.get(key, (self.p, k))
-        tmp = work.get(key + "'", (self.p, k))
-        np.take(HC, self.e1, axis=0, out=out)
-        out *= self.a1c
-        np.take(HC, self.e2, axis=0, out=tmp)
-        tmp *= self.a2c
-        out += tmp
+        out = self._gathered(HC, 0, work, key)
         if self.multi.size:
             out[self.multi] = self.Cm.T @ HC
         return out.real
