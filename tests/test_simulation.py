@@ -287,6 +287,24 @@ def test_peak_and_rms_reject_unknown_histories(model):
         r.tip[0] = 1.0
 
 
+def test_loops_above_the_modal_size_limit_are_stepped(model, plant1, K2, monkeypatch):
+    """The modal path is taken by size only: above MODAL_MAX_STATES every chunk is stepped
+    (stepping is O(nnz) per sample, the modal path O(N^2))."""
+    from smartbeam.simulation import _engine
+
+    kw = dict(controller=K2, plant=plant1, t_end=0.05, dt=1e-4, voltage_limit=500.0)
+    calls = []
+    linear_chunk = _engine._linear_chunk
+    monkeypatch.setattr(_engine, "_linear_chunk", lambda *a: calls.append(1) or linear_chunk(*a))
+    fast = sb.simulate(model, sb.Impulse(force=1.0), **kw)
+    assert calls                      # this loop is within the limit: modal chunks
+    calls.clear()
+    monkeypatch.setattr(_engine, "MODAL_MAX_STATES", 4)
+    slow = sb.simulate(model, sb.Impulse(force=1.0), **kw)
+    assert not calls
+    assert_allclose(fast.tip, slow.tip, rtol=0, atol=1e-9 * np.abs(slow.tip).max())
+
+
 @pytest.mark.parametrize("force", [1.0, 70.0])        # unsaturated; saturated (chunk stepped)
 def test_modal_chunks_agree_with_stepping(model, plant1, K2, monkeypatch, force):
     """The modal fast path of the unsaturated loop against the plain step-by-step loop, over

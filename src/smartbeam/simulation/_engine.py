@@ -46,6 +46,12 @@ BLOWUP = 1e100
 MAX_COND = 1e6
 #: set False to step every chunk (tests compare the two paths)
 MODAL = True
+#: loops with more states are always stepped: the modal path costs O(N^2) per sample in
+#: dense products (and an O(N^3) eigendecomposition), stepping O(nnz) in one compiled
+#: sparse product (the controller in real modal form); measured on the paper beam with its
+#: full-order H2 controller, 10 s at 1 kHz: 32 states modal 0.035 s / stepped 0.066 s,
+#: 64 states 0.068 / 0.048 s, 224 states 0.48 / 0.14 s, 800 states 3.06 / 0.62 s
+MODAL_MAX_STATES = 48
 
 try:                                   # the C kernel behind ``csr_array @ vector``
     from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
@@ -134,7 +140,7 @@ class _Modal:
 def modal_form(d: Discrete) -> _Modal | None:
     """The modal form of the unsaturated loop, or None where it would not be accurate
     (unstable or marginal A_cl, ill-conditioned or defective eigenvectors)."""
-    if not MODAL or d.N == 0:
+    if not MODAL or d.N == 0 or d.N > MODAL_MAX_STATES:
         return None
     Acl = closed_loop_matrix(d)
     with np.errstate(all="ignore"):
