@@ -26,8 +26,9 @@ def crandn(rng, *shape):
 
 @settings(max_examples=25, deadline=None)
 @given(kinds=KINDS, seed=st.integers(0, 10**6))
-def test_diagonal_newton_system_equals_general_assembly(kinds, seed):
-    """newton_diag (closed-form elementwise Hessian) == newton_entries (entry lists)."""
+def test_diagonal_newton_system_equals_the_basis_matrix_reference(kinds, seed):
+    """newton_diag (closed-form elementwise Hessian) == the Newton step of the KKT system
+    assembled basis matrix by basis matrix (_reference_kkt)."""
     rng = np.random.default_rng(seed)
     par = param_for(tuple(k for k, _ in kinds), tuple(n for _, n in kinds), False)
     M = crandn(rng, par.N, par.N)
@@ -41,9 +42,10 @@ def test_diagonal_newton_system_equals_general_assembly(kinds, seed):
     val, fac = bar.value(z, 3.0)
     assert np.isfinite(val)
     d1, dec1 = bar.newton_diag(z, 3.0, fac)
-    d2, dec2 = bar.newton_entries(z, 3.0, fac)
+    K, grad = _reference_kkt(bar, z, 3.0, fac)
+    d2 = np.linalg.solve(K, np.concatenate([-grad, [0.0]]))[:-1]
     assert_allclose(d1, d2, rtol=1e-9, atol=1e-9 * np.abs(d2).max())
-    assert_allclose(dec1, dec2, rtol=1e-7)     # -grad . dz: a sum with cancellation
+    assert_allclose(dec1, -grad @ d2, rtol=1e-7)     # -grad . dz: a sum with cancellation
 
 
 @settings(max_examples=25, deadline=None)
@@ -178,55 +180,63 @@ def _barrier_at_identity(par, M, b=2.0, R2=1e8, g=None):
     return Barrier(par, M, Dk, b, R2, a), np.concatenate([x, [5.0]]), a
 
 
-def _basis_dS(par, M, k):
-    """dS/dx_k of the barrier's S = s D_k - A(x) + b D(x) at b = 2, and dD/dx_k."""
-    e = np.zeros(par.size)
-    e[k] = 1.0
-    D, G = par.mats(e)
-    GM = G @ M
-    return 2.0 * D - M.conj().T @ D @ M - 1j * (GM - GM.conj().T), D
+def _reference_kkt(bar, z, tau, fac):
+    """(KKT matrix, gradient) of the barrier phi = tau s - log det S - log det (D - shift)
+    - log(R^2 - |g|^2), assembled from the basis matrices dS/dz_i and dD/dz_i one pair at
+    a time: Re tr(W dS_i W dS_j) + Re tr(D^-1 dD_i D^-1 dD_j) (any parametrization)."""
+    par, M, N = bar.par, bar.M, bar.par.N
+    p, pD, x = par.size, par.pD, z[:-1]
+    h = 1e-8 / N
+    L = np.tril(fac[0])                 # potrf leaves the upper triangle uncleaned
+    W = np.linalg.inv(L @ L.conj().T)
+    Di = np.linalg.inv(par.mats(x)[0] - h * float(par.a @ x[:pD]) * np.eye(N))
+    WF, DE = [], []
+    for k in range(p):
+        e = np.zeros(p)
+        e[k] = 1.0
+        D, G = par.mats(e)
+        GM = G @ M
+        WF.append(W @ (bar.b * D - M.conj().T @ D @ M - 1j * (GM - GM.conj().T)))
+        DE.append(Di @ (D - h * (par.a[k] if k < pD else 0.0) * np.eye(N)))
+    WF.append(W @ bar.Dk)                      # d/ds
+    DE.append(np.zeros((N, N)))
+    H = np.array([[np.real(np.trace(WF[i] @ WF[j]) + np.trace(DE[i] @ DE[j]))
+                   for j in range(p + 1)] for i in range(p + 1)])
+    grad = -np.real([np.trace(WF[i]) + np.trace(DE[i]) for i in range(p + 1)])
+    grad[p] += tau
+    xg = x[pD:]
+    den = bar.R2 - xg @ xg
+    grad[pD:p] += 2.0 * xg / den
+    H[pD:p, pD:p] += (2.0 / den) * np.eye(p - pD) + (4.0 / den**2) * np.outer(xg, xg)
+    K = np.zeros((p + 2, p + 2))
+    K[:p + 1, :p + 1] = H
+    K[:pD, p + 1] = K[p + 1, :pD] = bar.a
+    return K, grad
 
 
-def test_full_scaling_newton_system_matches_the_direct_entry_formula():
-    """The full-parametrization Newton system (one gather per matrix, G blocks as slices of
-    the D gathers) equals the direct entry-pair formula tr(W S_i W S_j) assembled entry by
-    entry, on structures with and without the G-prefix layout."""
-    import scipy.linalg as sla
-
-    from smartbeam.robust._mu_scalings import param_for
-
+def test_full_scaling_newton_system_matches_the_basis_matrix_reference():
+    """The full-parametrization KKT system (gathers of W, X, Y; G blocks as slices of the D
+    gathers; Re(P o H) + Re(Q o H[sigma])) equals _reference_kkt, on layouts with full
+    blocks of sizes 1 and 2 among real and complex repeated blocks in any order."""
     rng = np.random.default_rng(0)
     for kinds, sizes in ((("r", "r", "f"), (3, 2, 2)), (("f", "r", "c", "r"), (2, 3, 2, 1)),
-                         (("c", "f", "f", "r"), (3, 1, 2, 2)), (("r", "r"), (1, 4))):
+                         (("c", "f", "f", "r"), (3, 1, 2, 2)), (("r", "r"), (1, 4)),
+                         (("f", "r", "f", "f"), (2, 2, 1, 3))):
         par = param_for(kinds, sizes, True)
-        assert par.mapD.aligned and par.mapG.aligned      # the gathers' layout is used
         N = par.N
         M = (rng.standard_normal((N, N)) + 1j * rng.standard_normal((N, N))) / N
         bar, z, _ = _barrier_at_identity(par, M, g=0.01 * rng.standard_normal(par.pG))
-        x = z[:-1]
         _, fac = bar.value(z, 10.0)
-        K, grad = bar.kkt_entries(z, 10.0, fac)
-        # reference: the Hessian of -log det S - log det (D - shift) by basis matrices
-        W = sla.cho_solve((fac[0], True), np.eye(N))
-        p = par.size
-
-        parts = [_basis_dS(par, M, k) for k in range(p)]
-        H = np.array([[np.real(np.trace(W @ si @ W @ sj)) for sj, _ in parts]
-                      for si, _ in parts])
-        Dsh = par.mats(x)[0] - (1e-8 / N) * float(par.a @ x[:par.pD]) * np.eye(N)
-        Di = np.linalg.inv(Dsh)
-        for i in range(par.pD):
-            for j in range(par.pD):
-                di = parts[i][1] - (1e-8 / N) * par.a[i] * np.eye(N)
-                dj = parts[j][1] - (1e-8 / N) * par.a[j] * np.eye(N)
-                H[i, j] += np.real(np.trace(Di @ di @ Di @ dj))
-        H[par.pD:, par.pD:] += (2.0 / (1e8 - x[par.pD:] @ x[par.pD:])) * np.eye(par.pG)
-        np.testing.assert_allclose(K[:p, :p], H, rtol=1e-9, atol=1e-9 * np.abs(H).max())
+        K, grad = (np.array(v) for v in bar.kkt_entries(z, 10.0, fac))
+        K_ref, grad_ref = _reference_kkt(bar, z, 10.0, fac)
+        assert_allclose(K, K_ref, rtol=1e-9, atol=1e-9 * np.abs(K_ref).max())
+        assert_allclose(grad, grad_ref, rtol=1e-9, atol=1e-9 * np.abs(grad_ref).max())
 
 
 def test_large_newton_step_by_cholesky_equals_the_lu_of_the_kkt_system():
-    """Above 64 parameters the Newton step eliminates tr D = N by a Cholesky factorization
-    of the Hessian block (reused buffers): the same step as the LU of the KKT system."""
+    """The full parametrization's Newton step eliminates tr D = N by a Cholesky
+    factorization of the Hessian block (reused buffers): the same step as the LU of the
+    KKT system."""
     from smartbeam.robust._mu_barrier import _solve_kkt
     from smartbeam.robust._mu_scalings import Work, param_for
 
@@ -237,7 +247,6 @@ def test_large_newton_step_by_cholesky_equals_the_lu_of_the_kkt_system():
     bar, z, a = _barrier_at_identity(par, M)
     _, fac = bar.value(z, 10.0)
     K, grad = bar.kkt_entries(z, 10.0, fac)
-    assert K.size > 4096
     np.linalg.cholesky(K[:-1, :-1])       # the Hessian block is positive definite: no fallback
     d_lu, dec_lu = _solve_kkt(K.copy(), grad)
     d_ch, dec_ch = _solve_kkt(K, grad, Work())

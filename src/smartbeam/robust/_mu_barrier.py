@@ -132,17 +132,16 @@ class Barrier:
         return _solve_kkt(K, grad)
 
     def newton_entries(self, z, tau, fac):
-        """:meth:`newton` for any parametrization (entry lists; full Hermitian blocks)."""
-        K, grad = self.kkt_entries(z, tau, fac)
-        return _solve_kkt(K, grad, self.work if K.size > 4096 else None)
+        """:meth:`newton` for the full Hermitian parametrization (entry gathers)."""
+        return _solve_kkt(*self.kkt_entries(z, tau, fac), self.work)
 
     def kkt_entries(self, z, tau, fac):
         """(KKT matrix, gradient) of :meth:`newton_entries`.
 
         The entry-space Hessian blocks are sums of products F[c1, r2] F'[c2, r1] over the
         N x N matrices W = S^-1, X = W M^*, X^*, Y = M X; F[c2, r1] is the transpose of the
-        gather F[c1, r2], so each matrix is gathered once (over the D entries; the G blocks
-        are slices when the G entries are the first D entries, else gathered likewise).
+        gather F[c1, r2], so each matrix is gathered once over the D entries (the G blocks
+        are slices: G's entries are D's first).
         They map to the parameters by :class:`EntryMap` gathers, Re(C^T H C); the barrier
         of D - h (a @ x) I adds the rank-two correction of its shift (h = EPS / N).
         """
@@ -150,8 +149,7 @@ class Barrier:
         Ls, Ld, q = fac
         N = par.N
         W = _inverse(Ls)
-        Di = (np.diag(1.0 / Ld).astype(complex) if Ld.ndim == 1   # diagonal D: Ld = d - shift
-              else _inverse(Ld))
+        Di = _inverse(Ld)
         X = W @ Mh
         Xs = X.conj().T
         Y = M @ X
@@ -174,8 +172,8 @@ class Barrier:
         rc = (par.cD, par.rD)
         mD, a, h, dg = par.mapD, par.a, EPS / N, par.diag_D
         p, pD = par.size, par.pD
-        K = np.zeros((p + 2, p + 2)) if p < 62 else wk.get("K", (p + 2, p + 2), float)
-        K[p:] = K[:, p:] = 0.0
+        K = wk.get("K", (p + 2, p + 2), float)
+        K[p:] = K[:, p:] = 0.0          # every other entry is assigned below
         Hd = H2[:, dg].sum(axis=1)
         u = h * mD.vec_re(Hd) - (0.5 * h * h * float(np.real(Hd[dg].sum()))) * a
         K[:pD, :pD] = sandwich(mD, HDD, mD, wk, "DD")
@@ -192,21 +190,15 @@ class Barrier:
         grad[p] = tau - np.real(np.sum(W * Dk.T))
         return K, grad
 
-
     def _kkt_g(self, K, grad, z, q, mats, gathered):
         """The G rows of :meth:`kkt_entries` (real blocks), in place."""
         par, M, Mh, t, wk = self.par, self.M, self.Mh, self.b, self.work
         W, X, Xs, Y, Q = mats
         p, pD, nD, nG = par.size, par.pD, len(par.rD), len(par.rG)
-        if par.g_prefix:             # G entries = the first D entries
-            gw, gx, gxs, gy = (A[:nG, :nG] for A in gathered)
-            dw, dx, dxs, dy = (A[:, :nG] for A in gathered)
-            dwT, dxT, dxsT, dyT = (A[:nG].T for A in gathered)
-        else:                        # the same gathers over the G entries
-            Fk = tuple(zip((W, X, Xs, Y), "wxsy", strict=True))
-            gw, gx, gxs, gy = (_gather(F, par.fG, wk, "g" + k) for F, k in Fk)
-            dw, dx, dxs, dy = (_gather(F, par.fDG, wk, "d" + k) for F, k in Fk)
-            dwT, dxT, dxsT, dyT = (_gather(F, par.fGD, wk, "e" + k).T for F, k in Fk)
+        # the G entries are the first D entries (_full_entries): slices of the D gathers
+        gw, gx, gxs, gy = (A[:nG, :nG] for A in gathered)
+        dw, dx, dxs, dy = (A[:, :nG] for A in gathered)
+        dwT, dxT, dxsT, dyT = (A[:nG].T for A in gathered)
         HGG, T = wk.get("HGG", (nG, nG)), wk.get("TG", (nG, nG))
         np.multiply(gy, gw.T, out=HGG)
         np.multiply(gw, gy.T, out=T)

@@ -16,8 +16,6 @@ from ._square import Square
 
 #: relative lower bound on D kept by the barrier: D - EPS (tr D / N) I > 0
 EPS = 1e-8
-#: entry maps with at most this many entries are applied as dense products
-DENSE_MAP = 64
 __all__ = ["EPS", "EntryMap", "Param", "Work", "sandwich", "param_for", "lam_max",
            "lam_max_diag", "full_size", "normalize"]
 
@@ -60,21 +58,21 @@ class Param:
                           and np.array_equal(self.Ddiag, np.eye(self.N)))
         self.eye_G = bool(self.Gdiag.shape[0] == self.Gdiag.shape[1]
                           and np.array_equal(self.Gdiag, np.eye(self.N)))
-        # the maps x -> entries for the Hessian products Re(C^T H C) (<= 2 entries per
-        # parameter, except d I on a full block)
+        if full:     # the Hessian's gathers (Barrier.kkt_entries): full parametrization only
+            self._hessian_maps(diag)
+
+    def _hessian_maps(self, diag):
+        """The maps x -> entries for the Hessian products Re(C^T H C) and the flat (C order)
+        indices F[c1, r2] of the D entry pairs (e1 = (r1, c1), e2 = (r2, c2)); the Hessian's
+        other factor F[c2, r1] is the transpose of the same gather, and since the G entries
+        are the first D entries (:func:`_full_entries`), every G block is a slice of it."""
         self.mapD = EntryMap(self.CD, self.rD, self.cD)
         self.mapG = EntryMap(self.CG, self.rG, self.cG)
         self.diag_D = np.flatnonzero(diag)       # the diagonal entries of D (the shift)
-        # flat (C order) indices F[c1, r2] of the D entry pairs (e1 = (r1, c1), e2 = (r2, c2));
-        # the Hessian's other factor F[c2, r1] is the transpose of the same gather, and when
-        # the G entries are the first D entries (real blocks first) every G block is a slice
         self.fD = self.cD[:, None] * self.N + self.rD[None, :]
         nG = len(self.rG)
-        self.g_prefix = bool(nG <= len(self.rD) and np.array_equal(self.rG, self.rD[:nG])
-                             and np.array_equal(self.cG, self.cD[:nG]))
-        self.fG = self.cG[:, None] * self.N + self.rG[None, :]
-        self.fDG = self.cD[:, None] * self.N + self.rG[None, :]
-        self.fGD = self.cG[:, None] * self.N + self.rD[None, :]
+        if not (np.array_equal(self.rG, self.rD[:nG]) and np.array_equal(self.cG, self.cD[:nG])):
+            raise AssertionError("full parametrization: G's entries must be D's first")
 
     @property
     def size(self) -> int:
@@ -136,8 +134,6 @@ def sandwich(A: EntryMap, H, B: EntryMap, work: Work, key: str):
     P = a1 b1^T + conj(a2 b2^T), Q = conj(a1 b2^T) + a2 b1^T: one row gather instead of
     four. Multi-entry parameters (d I on full blocks) are dense rows and columns.
     """
-    if not (A.aligned and B.aligned):
-        return A.left_re(B.right(H, work, key), work, key + "2")
     n, m = A.n1, B.n1
     P, Q = work.coefficients(key, A, B)
     out = work.get(key + "K", (A.p, B.p), float)
@@ -149,7 +145,7 @@ def sandwich(A: EntryMap, H, B: EntryMap, work: Work, key: str):
     T += Hs
     out[:n, :m] = T.real
     if A.multi.size:
-        out[n:] = B.right(A.Cm.T @ H, work, key + "r").real
+        out[n:] = B.right(A.Cm.T @ H).real
     if B.multi.size:
         X = H @ B.Cm
         out[:n, m:] = np.real(X[:n] * A.a1c[:n] + X[A.sigma] * A.a2c[:n])
@@ -157,25 +153,27 @@ def sandwich(A: EntryMap, H, B: EntryMap, work: Work, key: str):
 
 
 class EntryMap:
-    """The linear map of a :class:`Param` from its parameters to the entries (``rows``,
-    ``cols``) of D (or G), ``entries = C @ x``, applied by gathers: a parameter touches a
-    diagonal entry or the pair (i, j), (j, i) of a Hermitian block, except ``d I`` on a
-    full block, whose columns are kept dense (``multi``)."""
+    """The linear map of a full :class:`Param` from its parameters to the entries
+    (``rows``, ``cols``) of D (or G), ``entries = C @ x``, applied by gathers on the layout
+    of :func:`_full_entries` (``aligned``): parameter q < n1 touches its own entry q and
+    its transpose sigma(q); ``d I`` on a full block touches k entries and is kept as a
+    dense column (``multi``, the trailing parameters)."""
 
     def __init__(self, C, rows, cols):
-        n, p = C.shape
+        p = C.shape[1]
         self.p = p
         self.e1, self.e2 = np.zeros(p, dtype=int), np.zeros(p, dtype=int)
         self.a1, self.a2 = np.zeros(p, dtype=complex), np.zeros(p, dtype=complex)
         multi = []
         for q in range(p):
             nz = np.flatnonzero(C[:, q])
-            if len(nz) > 2 or (len(nz) == 2 and (rows[nz[0]] != cols[nz[1]]
-                                                  or cols[nz[0]] != rows[nz[1]])):
-                multi.append(q)
-                continue
             if len(nz) == 2 and nz[1] == q:      # the parameter's own entry first
                 nz = nz[::-1]
+            own = len(nz) in (1, 2) and nz[0] == q
+            if not own or (len(nz) == 2 and (rows[nz[0]] != cols[nz[1]]
+                                             or cols[nz[0]] != rows[nz[1]])):
+                multi.append(q)                  # d I on a full block: a dense column
+                continue
             if len(nz):
                 self.e1[q], self.a1[q] = nz[0], C[nz[0], q]
                 self.e2[q] = nz[-1]
@@ -186,46 +184,21 @@ class EntryMap:
         # the layout of _full_entries: entry q is parameter q's own for q < n1, the
         # others are the trailing multi-entry parameters; sigma = the transposed entry
         self.n1 = p - len(multi)
-        self.aligned = bool(np.array_equal(self.e1[:self.n1], np.arange(self.n1))
-                            and np.array_equal(self.multi, np.arange(self.n1, p))
-                            and (self.e2[:self.n1] < self.n1).all())
+        if not (np.array_equal(self.e1[:self.n1], np.arange(self.n1))
+                and np.array_equal(self.multi, np.arange(self.n1, p))
+                and (self.e2[:self.n1] < self.n1).all()):
+            raise AssertionError("EntryMap needs the layout of _full_entries")
         self.sigma = self.e2[:self.n1]
-        # small maps: one dense product beats the gathers' call overhead
-        self.C = np.ascontiguousarray(C) if n <= DENSE_MAP else None
         self.a1c, self.a2c = self.a1[:, None], self.a2[:, None]
-        for arr in (self.e1, self.e2, self.a1, self.a2, self.multi, self.Cm, self.C):
-            if arr is not None:           # shared by threads through param_for's cache
-                arr.setflags(write=False)
+        for arr in (self.e1, self.e2, self.a1, self.a2, self.multi, self.Cm):
+            arr.setflags(write=False)     # shared by threads through param_for's cache
 
-    def _gathered(self, H, axis: int, work, key):
-        """a1 H[e1] + a2 H[e2] along ``axis`` (columns: H @ C, rows: C^T H)."""
-        shape = (H.shape[0], self.p) if axis == 1 else (self.p, H.shape[1])
-        a1, a2 = (self.a1, self.a2) if axis == 1 else (self.a1c, self.a2c)
-        out, tmp = work.get(key, shape), work.get(key + "'", shape)
-        np.take(H, self.e1, axis=axis, out=out)
-        out *= a1
-        np.take(H, self.e2, axis=axis, out=tmp)
-        tmp *= a2
-        out += tmp
-        return out
-
-    def right(self, H, work, key):
-        """H @ C for an (m, n) array H (complex), into ``work``'s array ``key``."""
-        if self.C is not None:
-            return H @ self.C
-        out = self._gathered(H, 1, work, key)
+    def right(self, R):
+        """R @ C for a few-row array R (the multi-entry parameters' rows)."""
+        out = R[:, self.e1] * self.a1 + R[:, self.e2] * self.a2
         if self.multi.size:
-            out[:, self.multi] = H @ self.Cm
+            out[:, self.multi] = R @ self.Cm
         return out
-
-    def left_re(self, HC, work, key):
-        """Re(C^T HC) for an (n, k) array HC, into ``work``'s arrays ``key``."""
-        if self.C is not None:
-            return (self.C.T @ HC).real
-        out = self._gathered(HC, 0, work, key)
-        if self.multi.size:
-            out[self.multi] = self.Cm.T @ HC
-        return out.real
 
     def vec_re(self, v):
         """Re(C^T v) for an entry vector v."""
