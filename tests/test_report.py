@@ -247,6 +247,38 @@ def test_report_says_which_design_failed(result):
     assert "The Hinf design failed" in page and "no controller for gamma &lt; 3" in page
 
 
+
+def test_report_flags_a_controller_sampled_beyond_its_nyquist_frequency(result):
+    """A controller pole beyond pi/dt: the time responses are the sampled loop's, and the
+    report says so next to them (the CLI's one-line warning alone was easy to miss)."""
+    from smartbeam.report.html import render_html
+
+    s = result.summary()
+    notes = s["simulation_sampling_notes"]
+    first = next(iter(result.loads.values()))
+    assert set(notes) == set(first)                # every simulated controller
+    dt = first["none"].result.dt
+    for c in first:                                # independently: the poles against pi / dt
+        K = result.controllers[c].K
+        A = np.zeros((0, 0)) if K is None else np.asarray(K.A)
+        fast = float(np.abs(np.linalg.eigvals(A)).max()) if A.size else 0.0
+        assert bool(notes[c]) == (fast > np.pi / dt), c
+    # clear every note, then flag one controller: the report shows exactly that one
+    load = next(iter(result.loads))
+    note = "controller pole at |s| = 7.75e+04 rad/s, beyond the Nyquist frequency"
+    loads = {ld: {c: replace(o, result=replace(o.result, sampling_note=""))
+                  for c, o in per.items()} for ld, per in result.loads.items()}
+    clean = replace(result, loads=loads)
+    assert "Sampling</b>" not in render_html(clean, clean.summary(), ())
+    per = dict(loads[load])
+    per["Hinf"] = replace(per["Hinf"], result=replace(per["Hinf"].result, sampling_note=note))
+    flagged = replace(clean, loads={**loads, load: per})
+    s = flagged.summary()
+    assert s["simulation_sampling_notes"]["Hinf"] == note
+    assert not any(v for c, v in s["simulation_sampling_notes"].items() if c != "Hinf")
+    page = render_html(flagged, s, ())
+    assert "Sampling</b>" in page and "7.75e+04 rad/s" in page
+
 # ---- exports --------------------------------------------------------------------------------
 
 def test_summary_json_is_strict_json_with_the_issue_paths(result, tmp_path):

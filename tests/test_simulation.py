@@ -238,11 +238,18 @@ def test_default_dt_follows_design_modes_and_controller_poles(model, plant1, K2)
     fast = np.abs(np.linalg.eigvals(K2.A)).max()
     assert default_dt(plant1, [K2]) == pytest.approx(2 * np.pi / (20 * fast))
     with pytest.warns(SamplingWarning, match="Nyquist"):
-        sb.simulate(model, None, controller=K2, plant=plant1, t_end=0.01, dt=1e-3)
+        slow = sb.simulate(model, None, controller=K2, plant=plant1, t_end=0.01, dt=1e-3)
+    # the result says it too (the study's report reads it from there)
+    assert f"{fast:.4g} rad/s" in slow.sampling_note and "Nyquist" in slow.sampling_note
+    assert "sampling_note" in repr(slow)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         r = sb.simulate(model, None, controller=K2, plant=plant1, t_end=2e-3)
     assert r.dt == pytest.approx(2 * np.pi / (20 * fast))
+    assert r.sampling_note == "" and "sampling_note" not in repr(r)
+    res = sb.simulate(model, None, controller=K2, plant=plant1, t_end=0.01, dt=1e-3,
+                      fast_poles="residualize")
+    assert res.sampling_note == ""          # the fast modes were replaced by their DC gain
 
 
 def test_residualized_fast_poles_track_the_full_controller(model, plant1, K2):

@@ -290,7 +290,11 @@ def _time_body(s, result, figs) -> str:
                          _e(fmt(o.get("voltage_command_peak_v"))),
                          _e(fmt(100 * o["saturated_fraction"], 3)
                             if isinstance(o.get("saturated_fraction"), float) else "\u2014")))
-    out = [_table(["load", "controller", "tip peak (mm)", "tip RMS (mm)", "RMS reduction",
+    notes = {c: n for c, n in (s.get("simulation_sampling_notes") or {}).items() if n}
+    caveat = "".join(f"<li><b>{_e(c)}</b>: {_e(n)}</li>" for c, n in notes.items())
+    out = [f'<div class="status warn"><b>Sampling</b> (set <code>analysis.dt</code> smaller '
+           f"for a faithful time response):<ul>{caveat}</ul></div>" if notes else ""]
+    out += [_table(["load", "controller", "tip peak (mm)", "tip RMS (mm)", "RMS reduction",
                    "applied V peak", "commanded V peak", "saturated (%)"], rows,
                   numeric=(2, 3, 4, 5, 6, 7)), figs("time", None)]
     for lname in result.loads:

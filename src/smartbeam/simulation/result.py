@@ -59,6 +59,11 @@ class SimResult(SummaryRepr, Frozen):
     diverged_at : float or None
         Time at which the response left the floating-point range (histories are NaN after
         it), None if it did not.
+    sampling_note : str
+        Non-empty when a continuous controller has a pole beyond the Nyquist frequency
+        pi/dt (kept, not residualized): the histories are then those of the sampled loop,
+        which can differ a lot from the continuous one (a :class:`SamplingWarning` was
+        issued as well).
     """
 
     time: np.ndarray
@@ -80,6 +85,7 @@ class SimResult(SummaryRepr, Frozen):
     tip_node: int
     voltage_limit: float
     diverged_at: float | None = None
+    sampling_note: str = ""
 
     def _history(self, name: str) -> np.ndarray:
         v = getattr(self, name, None) if isinstance(name, str) and not name.startswith(
@@ -124,6 +130,8 @@ class SimResult(SummaryRepr, Frozen):
                f"{num(self.rms('tip'))} m; voltage limit {lim}, saturated in "
                f"{num(100 * self.saturated_fraction, 3)} % of the samples; sampled-data "
                f"closed loop {stab}{rho}.")
+        if self.sampling_note:
+            s.row("sampling_note", self.sampling_note)
         if self.diverged_at is not None:
             s.row("diverged_at", f"{num(self.diverged_at)} s (histories are NaN after it)")
         for name, unit in (("tip", "m"), ("displacement", "m"), ("rotation", "rad"),

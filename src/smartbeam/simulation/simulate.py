@@ -27,7 +27,8 @@ from ._structure import check_compatible, initial_state, measurement_rows, modal
 from .loads import WhiteNoise
 from .result import SimResult
 
-__all__ = ["SimResult", "simulate", "simulate_many", "SamplingWarning", "default_dt"]
+__all__ = ["SimResult", "simulate", "simulate_many", "SamplingWarning", "default_dt",
+           "sampling_note"]
 
 STEPS_PER_PERIOD = 20
 MAX_STEPS = 20_000_000
@@ -75,15 +76,34 @@ def default_dt(plant, controllers=()) -> float:
     return 2 * np.pi / (STEPS_PER_PERIOD * w)
 
 
-def _check_nyquist(K, dt, name):
-    if K is None or K.dt != 0 or not K.A.size:
-        return
+def sampling_note(K, dt) -> str:
+    """Why the sampled loop of the continuous controller ``K`` at ``dt`` may not represent
+    the continuous one (a pole beyond the Nyquist frequency pi/dt), or "" if nothing.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from smartbeam.systems._ss import as_arrays
+    >>> K = as_arrays((-np.eye(1) * 1e4, np.ones((1, 1)), np.ones((1, 1)), np.zeros((1, 1))))
+    >>> sampling_note(K, 1e-3)[:40]
+    'controller pole at |s| = 1e+04 rad/s, be'
+    >>> sampling_note(K, 1e-4)
+    ''
+    """
+    if K is None or getattr(K, "dt", 0) != 0 or not np.asarray(K.A).size:
+        return ""
     fast = float(np.abs(np.linalg.eigvals(K.A)).max())
-    if fast > math.pi / dt:
-        warnings.warn(f"{name} has a pole at |s| = {fast:.4g} rad/s, beyond the Nyquist "
-                      f"frequency pi/dt = {math.pi / dt:.4g} rad/s of dt = {dt:.4g} s: the "
-                      "sampled loop can differ a lot from the continuous one; use a smaller "
-                      "dt (dt=None chooses one)", SamplingWarning, stacklevel=3)
+    if fast <= math.pi / dt:
+        return ""
+    return (f"controller pole at |s| = {fast:.4g} rad/s, beyond the Nyquist frequency "
+            f"pi/dt = {math.pi / dt:.4g} rad/s of dt = {dt:.4g} s: the response is the "
+            "sampled loop's, which can differ a lot from the continuous one")
+
+
+def _check_nyquist(note: str, name):
+    if note:
+        warnings.warn(f"{name}: {note}; use a smaller dt (dt=None chooses one)",
+                      SamplingWarning, stacklevel=3)
 
 
 class _Setup:
@@ -171,8 +191,8 @@ class _Setup:
 
     def discretize(self, name, K, form):
         cut = math.pi / self.dt if self.residualize else None
-        if cut is None:
-            _check_nyquist(K, self.dt, "controller" if name is None else f"controller {name!r}")
+        self.note = "" if cut is not None else sampling_note(K, self.dt)
+        _check_nyquist(self.note, "controller" if name is None else f"controller {name!r}")
         if K is None:
             ctrl = None
         elif K.dt > 0:
@@ -211,7 +231,8 @@ class _Setup:
             dissipated=diss, unmodelled_energy=out["unmodelled"],
             stable=False if bad_at is not None else stable, spectral_radius=rho, dt=self.dt,
             nodes=np.array(self.model.nodes), tip_node=tip, voltage_limit=self.limit,
-            diverged_at=None if bad_at is None else float(bad_at * self.dt))
+            diverged_at=None if bad_at is None else float(bad_at * self.dt),
+            sampling_note=getattr(self, "note", ""))
 
     def run(self, name, K, check_stability, time_limit, form):
         d = self.discretize(name, K, form)

@@ -139,6 +139,18 @@ def _loads(result) -> dict:
     return out
 
 
+def _sampling_notes(result) -> dict:
+    """Per controller, the simulation's sampling caveat (a controller pole beyond the
+    Nyquist frequency of the study's dt), "" when there is none."""
+    notes: dict = {}
+    for per in result.loads.values():
+        for c, o in per.items():
+            note = getattr(o.result, "sampling_note", "")
+            if note or c not in notes:
+                notes[c] = note or notes.get(c, "")
+    return notes
+
+
 def summarize(result) -> dict:
     """Nested dict of every headline number, with units in the key names."""
     head = "Hinf" if "Hinf" in result.robust_stability else "H2"
@@ -177,6 +189,7 @@ def summarize(result) -> dict:
                                **({"worst_case_gain": _worst_case(result)}
                                   if getattr(result, "worst_case", None) else {})},
         "loads": _loads(result),
+        "simulation_sampling_notes": _sampling_notes(result),
         "spillover": {"stable": all(v.stable for k, v in result.spillover.items()
                                     if k in ("H2", "Hinf", "Ks")),
                       "per_controller": {k: {"stable": v.stable,
