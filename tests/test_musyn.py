@@ -138,7 +138,11 @@ def test_distillation_reaches_the_textbook_mu():
     P, blocks, ny, nu = distillation()
     r = sb.musyn(P, blocks, nmeas=ny, ncon=nu, max_iter=10)
     assert r.mu_upper < 1.036          # dkpy's final value
-    assert r.mu_lower <= r.mu_upper
+    assert r.mu_upper <= 1.02          # the aim
+    # two complex scalars and a full block: mu is the D-scaling bound (three full blocks),
+    # so the certified bounds meet; with the barrier-only analysis they were 0.3 % apart
+    # (its bounded scalings stayed loose at DC)
+    assert r.mu_upper * (1 - 1e-3) <= r.mu_lower <= r.mu_upper
     assert r.iterations[0].mu_upper > 1.15      # the unscaled H-infinity start
 
 

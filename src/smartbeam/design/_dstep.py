@@ -2,8 +2,11 @@
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 
+from ..robust._mu_ellipsoid import d_scaling_bounds, eligible
 from ..robust.mu import solve
 from ..systems.blocks import Structure
 from ..systems.freqresp import freqresp
@@ -17,14 +20,21 @@ _CLIP = 1e4     # pointwise scalings are clipped to [median / _CLIP, median * _C
 
 def pointwise_bounds(N, st: Structure, omega: np.ndarray, rtol: float) -> list:
     """Converged diagonal-scaling mu bounds (upper only, certified) of ``N(j omega)`` on
-    ``omega`` for the complexified structure, each frequency warm-started from the last."""
+    ``omega`` for the complexified structure: all frequencies at once by the ellipsoid
+    method when the structure has at most five scaling groups
+    (:func:`~smartbeam.robust._mu_ellipsoid.d_scaling_bounds`, to the accuracy of the
+    barrier method's), else, and where that did not converge, one by one by the barrier
+    method, each frequency warm-started from the last."""
     sc = complexified(st)
     G = freqresp((N.A, N.B, N.C, N.D), omega)
-    out, prev = [], None
+    tol = min(1e-4, 0.1 * rtol)             # the barrier's, on beta^2
+    out = d_scaling_bounds(G, sc, tol=0.5 * tol) if eligible(sc) else [None] * omega.size
+    prev = None
     for k in range(omega.size):
-        prev = solve(G[:, :, k], sc, lower=False, warm_start=prev, rtol=rtol, full=False,
-                     max_newton=300, max_time=5.0)
-        out.append(prev)
+        if out[k] is None:
+            out[k] = solve(G[:, :, k], sc, lower=False, warm_start=prev, rtol=rtol,
+                           full=False, max_newton=300, max_time=5.0)
+        prev = out[k]
     return out
 
 
@@ -66,7 +76,18 @@ def end_bounds(N, st: Structure, rtol: float):
     """Certified bounds at 0 and at infinity: [(0.0, MuBounds), (inf, MuBounds)] (a grid of
     positive frequencies misses both; mu often peaks at DC)."""
     ends = [(0.0, freqresp((N.A, N.B, N.C, N.D), [0.0])[:, :, 0]), (np.inf, np.asarray(N.D))]
-    return [(w, solve(g, st, rtol=rtol, lower_budget=4, max_time=10.0)) for w, g in ends]
+    out = []
+    for w, g in ends:
+        # a complex structure of a few blocks: the ellipsoid method's scalings and perturbation
+        # start both searches (the barrier's bounded scalings can stay loose where the
+        # optimal ones are extreme, e.g. at DC next to an integrator)
+        warm = d_scaling_bounds(g[:, :, None], st, tol=1e-9)[0] if eligible(st) else None
+        b = solve(g, st, rtol=rtol, lower_budget=4, max_time=10.0, warm_start=warm)
+        if warm is not None and warm.upper < b.upper:
+            b = replace(b, upper=warm.upper, scalings=warm.scalings, residual=warm.residual,
+                        method=warm.method, _state=(warm._state[0], b._state[1]))
+        out.append((w, b))
+    return out
 
 
 def response_error(N, omega) -> float:

@@ -24,6 +24,7 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, SmartBeamError
+from ..robust._mu_ellipsoid import d_scaling_bounds, eligible
 from ..robust.mu import solve
 from ..robust.mu_response import mu_response
 from ..synthesis.hinf import hinfsyn
@@ -150,11 +151,20 @@ def _analysis(N, pb: _Problem, grid, rtol, t_end):
 def peak_lower(N, st, r, budget: int = 4, polish: bool = True) -> float:
     """A verified lower bound on the peak: the lower-bound search at the upper bound's
     peak frequency (a few starts; its perturbation is verified by :func:`mussv`);
-    ``polish=False``: the power iteration's point without the local refinement."""
+    ``polish=False``: the power iteration's point without the local refinement. For a
+    complex structure of a few blocks the search starts from the perturbation of the
+    optimal D scaling's singular vectors (exact at a smooth optimum,
+    :func:`~smartbeam.robust._mu_ellipsoid.d_scaling_bounds`) when the peak's bounds carry
+    none."""
     g = freqresp((N.A, N.B, N.C, N.D), [r.peak_frequency])[:, :, 0]
-    b = solve(g, st, upper=False, lower=True, warm_start=r.peak_bounds, lower_budget=budget,
+    warm, found = r.peak_bounds, 0.0
+    if eligible(st) and (warm is None or warm.perturbation is None):
+        e = d_scaling_bounds(g[:, :, None], st, tol=1e-9)[0]
+        if e is not None and e.perturbation is not None:
+            warm, found = e, e.lower
+    b = solve(g, st, upper=False, lower=True, warm_start=warm, lower_budget=budget,
               max_time=10.0, lower_polish=polish)
-    return min(b.lower, r.peak_upper)
+    return min(max(b.lower, found), r.peak_upper)
 
 
 def _start_plant(pb: _Problem, start: float):
