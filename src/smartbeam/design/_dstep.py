@@ -28,7 +28,8 @@ def pointwise_bounds(N, st: Structure, omega: np.ndarray, rtol: float) -> list:
     sc = complexified(st)
     G = freqresp((N.A, N.B, N.C, N.D), omega)
     tol = min(1e-4, 0.1 * rtol)             # the barrier's, on beta^2
-    out = d_scaling_bounds(G, sc, tol=0.5 * tol) if eligible(sc) else [None] * omega.size
+    out = d_scaling_bounds(G, sc, tol=0.5 * tol, lower=False) if eligible(sc) \
+        else [None] * omega.size
     prev = None
     for k in range(omega.size):
         if out[k] is None:

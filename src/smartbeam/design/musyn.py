@@ -161,6 +161,9 @@ def peak_lower(N, st, r, budget: int = 4, polish: bool = True) -> float:
     if eligible(st) and (warm is None or warm.perturbation is None):
         e = d_scaling_bounds(g[:, :, None], st, tol=1e-9)[0]
         if e is not None and e.perturbation is not None:
+            # mu at this frequency to 1e-4 (the iterations' quick analysis) or 1e-6
+            if e.lower >= e.upper * (1 - (1e-6 if polish else 1e-4)):
+                return min(e.lower, r.peak_upper)
             warm, found = e, e.lower
     b = solve(g, st, upper=False, lower=True, warm_start=warm, lower_budget=budget,
               max_time=10.0, lower_polish=polish)

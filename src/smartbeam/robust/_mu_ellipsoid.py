@@ -184,7 +184,7 @@ def _bounds(M, s, sq, st, smax: float, pert):
 
 
 def d_scaling_bounds(G: np.ndarray, s: Structure, *, tol: float = 5e-5,
-                     max_iter: int | None = None) -> list:
+                     max_iter: int | None = None, lower: bool = True) -> list:
     """Certified diagonal D-scaling upper bounds of ``G[:, :, k]`` for every k.
 
     Parameters
@@ -199,6 +199,8 @@ def d_scaling_bounds(G: np.ndarray, s: Structure, *, tol: float = 5e-5,
         ellipsoid method's lower bound.
     max_iter : int, optional
         Iteration count (default: 40 for one free parameter, 150 n^2 for n).
+    lower : bool
+        Also build and verify the singular vectors' perturbation (else ``lower`` is 0).
 
     Returns
     -------
@@ -249,6 +251,7 @@ def d_scaling_bounds(G: np.ndarray, s: Structure, *, tol: float = 5e-5,
             out.append(None)
             continue
         st = UpperState(False, x0.copy(), float(f[k]) ** 2, it, t=np.exp(y[k][g]))
-        pert = _perturbation(sq, float(sig[k]), u[k], v[k]) if sig[k] > 0 else None
+        pert = _perturbation(sq, float(sig[k]), u[k], v[k]) if lower and sig[k] > 0 \
+            else None
         out.append(_bounds(mats[k], s, sq, st, float(smax[k]), pert))
     return out

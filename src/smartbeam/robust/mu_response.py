@@ -131,13 +131,13 @@ def _ellipsoid_ok(s) -> bool:
                                    for b in s.blocks)
 
 
-def _converged_all(G, s, rtol: float) -> list:
+def _converged_all(G, s, rtol: float, lower: bool = True) -> list:
     """Converged, certified upper bounds (with the singular vectors' perturbations) of every
     ``G[:, :, k]`` for :func:`_ellipsoid_ok` structures, to the barrier method's accuracy;
     else (and where the ellipsoid method did not converge) None."""
     if not _ellipsoid_ok(s):
         return [None] * G.shape[2]
-    return d_scaling_bounds(G, s, tol=0.5 * min(1e-4, 0.1 * rtol))
+    return d_scaling_bounds(G, s, tol=0.5 * min(1e-4, 0.1 * rtol), lower=lower)
 
 
 def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
@@ -161,7 +161,7 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
     bound is within ``rtol`` of it.
     """
     K = G.shape[2]
-    res = _converged_all(G, s, rtol)
+    res = _converged_all(G, s, rtol, lower)
     prev = None
     for k in range(K):
         if time.monotonic() > deadline:
@@ -280,7 +280,7 @@ def mu_response(sys, blocks, omega=None, *, lower: bool = True, refine: bool = T
     if refine and omega is None and len(w) > 2:
         def f(x):
             g = _freqresp(arrays, [x])
-            b = _converged_all(g, s, rtol)[0]
+            b = _converged_all(g, s, rtol, lower=False)[0]
             if b is None:
                 b = solve(g[:, :, 0], s, lower=False, warm_start=res[i], rtol=rtol,
                           full=False, max_newton=40, max_time=5.0, target=floor)
