@@ -2,6 +2,7 @@
 paper beam's worst-case gains.
 
 Run:  OPENBLAS_NUM_THREADS=1 python benchmarks/bench_musyn.py [--dkpy PYTHON] [--big-box]
+      [--repeat 3] [--distillation-only]
 
 1. Skogestad & Postlethwaite (2005) Table 8.1 (``smartbeam.design.examples.distillation``:
    G = 1/(75s+1) [[87.8, -86.4], [108.2, -109.6]], diagonal complex input uncertainty
@@ -89,11 +90,20 @@ def _dense_mu(N, blocks):
     return float(ups[i]), float(ups[band].max()), float(w[i])
 
 
-def distillation_rows(python: str | None, timeout: float):
+def distillation_rows(python: str | None, timeout: float, repeat: int = 3):
     P, blocks, ny, nu = distillation()
-    t = time.perf_counter()
-    r = sb.musyn(P, blocks, nmeas=ny, ncon=nu)
-    ours = time.perf_counter() - t
+    musyn = sb.musyn           # imports outside the timing, as for dkpy's (its snippet times
+    t = time.perf_counter()    # dk.synthesize only)
+    r = musyn(P, blocks, nmeas=ny, ncon=nu)
+    first = time.perf_counter() - t
+    times = [first]
+    for _ in range(repeat - 1):
+        t = time.perf_counter()
+        musyn(P, blocks, nmeas=ny, ncon=nu)
+        times.append(time.perf_counter() - t)
+    ours = float(np.median(times))
+    print(f"sb.musyn: first call {first:.2f} s (one-time costs after the imports), median of "
+          f"{len(times)} calls {ours:.2f} s: {[round(x, 2) for x in times]}")
     print("S&P Table 8.1 distillation, sb.musyn per iteration (certified, unscaled loop):")
     for i in r.iterations:
         print(f"  it {i.index}: mu [{i.mu_lower:.4f}, {i.mu_upper:.4f}]  K-step gamma "
@@ -119,6 +129,8 @@ def distillation_rows(python: str | None, timeout: float):
                   f"{band:.4f} on its band 1e-3..1e3")
             rows.append(("dkpy 0.1.9", f"{whole:.4f}", "", str(peer["A"].shape[0]),
                          f"{float(peer['elapsed']):.1f}"))
+            print(f"  time ratio dkpy / sb.musyn: {float(peer['elapsed']) / ours:.1f}x "
+                  f"(median), {float(peer['elapsed']) / first:.1f}x (sb.musyn's first call)")
             rows.append(("  on 1e-3..1e3", f"{band:.4f}", "", "", ""))
     print(f"\n  {'design':12s} {'mu upper':>9s} {'mu lower':>9s} {'order':>6s} {'time s':>7s}")
     for row in rows:
@@ -199,11 +211,15 @@ def main():
                     help="python of a separate venv with dkpy and cvxpy (default: "
                          "$SMARTBEAM_DKPY_PYTHON; empty: skip the peer)")
     ap.add_argument("--timeout", type=float, default=300.0)
+    ap.add_argument("--repeat", type=int, default=3, help="sb.musyn calls on the distillation")
+    ap.add_argument("--distillation-only", action="store_true")
     ap.add_argument("--big-box", action="store_true")
     ap.add_argument("--levels", type=float, nargs="*", default=[1.05, 1.2])
     ap.add_argument("--order", type=int, default=40, help="reduced musyn controller order")
     a = ap.parse_args()
-    distillation_rows(a.dkpy or None, a.timeout)
+    distillation_rows(a.dkpy or None, a.timeout, a.repeat)
+    if a.distillation_only:
+        return
     beam_rows((0.1, 0.3, 0.1), a.levels, a.order)
     if a.big_box:
         beam_rows((0.2, 0.5, 0.3), a.levels, a.order)
