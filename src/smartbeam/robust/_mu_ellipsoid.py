@@ -75,20 +75,24 @@ def _balanced(absM2: np.ndarray, S: np.ndarray) -> np.ndarray:
     return np.log(np.clip(v, 1e-12, 1e12))
 
 
-def _value_and_subgradient(Mn: np.ndarray, y: np.ndarray, g: np.ndarray, S: np.ndarray):
-    """f and its subgradient per group (K, F) at group log-scalings ``y`` (K, F): the top
-    eigenpair of A^* A (stacked Hermitian eigh is several times faster than stacked SVDs of
-    small matrices; the top singular value keeps its relative accuracy)."""
+def _top_pair(Mn: np.ndarray, y: np.ndarray, g: np.ndarray):
+    """(sigma, u, v) of the scaled matrices at group log-scalings ``y`` (K, F): A v = sigma u,
+    |v| = 1, from the top eigenpair of A^* A (stacked Hermitian eigh is several times faster
+    than stacked SVDs of small matrices; the top singular value keeps its relative
+    accuracy)."""
     Y = y[:, g]
     A = Mn * np.exp(Y[:, :, None] - Y[:, None, :])
     w, V = np.linalg.eigh(np.conj(np.swapaxes(A, 1, 2)) @ A)
-    s2 = np.maximum(w[:, -1], 0.0)
+    sig = np.sqrt(np.maximum(w[:, -1], 0.0))
     v = V[:, :, -1]
-    Av = np.einsum("kij,kj->ki", A, v)
-    # sigma (|u|^2 - |v|^2) with u = A v / sigma: (|A v|^2 - sigma^2 |v|^2) / sigma
-    sig = np.sqrt(s2)
-    gs = (np.abs(Av) ** 2 - s2[:, None] * np.abs(v) ** 2) / np.where(sig > 0, sig, 1.0)[:, None]
-    return sig, gs @ S
+    u = np.einsum("kij,kj->ki", A, v) / np.where(sig > 0, sig, 1.0)[:, None]
+    return sig, u, v
+
+
+def _value_and_subgradient(Mn: np.ndarray, y: np.ndarray, g: np.ndarray, S: np.ndarray):
+    """f and its subgradient per group (K, F): sigma (|u_j|^2 - |v_j|^2) summed per group."""
+    sig, u, v = _top_pair(Mn, y, g)
+    return sig, (sig[:, None] * (np.abs(u) ** 2 - np.abs(v) ** 2)) @ S
 
 
 def _minimize(Mn: np.ndarray, g: np.ndarray, S: np.ndarray, tol: float, max_iter: int):
@@ -130,17 +134,6 @@ def _minimize(Mn: np.ndarray, g: np.ndarray, S: np.ndarray, tol: float, max_iter
             P[act] = grow * Pa
         act = act[~fin]
     return best_y, best_f, done, it
-
-
-def _top_pair(Mn: np.ndarray, y: np.ndarray, g: np.ndarray):
-    """(sigma, u, v) of the scaled matrices at ``y``: A v = sigma u, |v| = 1."""
-    Y = y[:, g]
-    A = Mn * np.exp(Y[:, :, None] - Y[:, None, :])
-    w, V = np.linalg.eigh(np.conj(np.swapaxes(A, 1, 2)) @ A)
-    sig = np.sqrt(np.maximum(w[:, -1], 0.0))
-    v = V[:, :, -1]
-    u = np.einsum("kij,kj->ki", A, v) / np.where(sig > 0, sig, 1.0)[:, None]
-    return sig, u, v
 
 
 def _perturbation(sq, sig: float, u: np.ndarray, v: np.ndarray):
