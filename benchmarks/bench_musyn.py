@@ -97,13 +97,22 @@ def distillation_rows(python: str | None, timeout: float, repeat: int = 3):
     r = musyn(P, blocks, nmeas=ny, ncon=nu)
     first = time.perf_counter() - t
     times = [first]
-    for _ in range(repeat - 1):
-        t = time.perf_counter()
-        musyn(P, blocks, nmeas=ny, ncon=nu)
-        times.append(time.perf_counter() - t)
+
+    def more(n):
+        for _ in range(n):
+            t = time.perf_counter()
+            musyn(P, blocks, nmeas=ny, ncon=nu)
+            times.append(time.perf_counter() - t)
+
+    more(repeat - 1)
+    # the peer runs between two halves of our calls, so that a drift of the machine's speed
+    # during the run affects both sides alike
+    peer = _dkpy(python, timeout) if python else None
+    more(repeat)
     ours = float(np.median(times))
     print(f"sb.musyn: first call {first:.2f} s (one-time costs after the imports), median of "
-          f"{len(times)} calls {ours:.2f} s: {[round(x, 2) for x in times]}")
+          f"{len(times)} calls {ours:.2f} s (half before dkpy's run, half after): "
+          f"{[round(x, 2) for x in times]}")
     print("S&P Table 8.1 distillation, sb.musyn per iteration (certified, unscaled loop):")
     for i in r.iterations:
         print(f"  it {i.index}: mu [{i.mu_lower:.4f}, {i.mu_upper:.4f}]  K-step gamma "
@@ -114,7 +123,6 @@ def distillation_rows(python: str | None, timeout: float, repeat: int = 3):
     rows = [("sb.musyn", f"{r.mu_upper:.4f}", f"{r.mu_lower:.4f}",
              str(r.iterations[r.best_iteration].controller_order), f"{ours:.1f}")]
     if python:
-        peer = _dkpy(python, timeout)
         if isinstance(peer, str):
             rows.append(("dkpy 0.1.9", peer, "", "", ""))
         else:
