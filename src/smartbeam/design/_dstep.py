@@ -2,11 +2,9 @@
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
-from ..robust._mu_ellipsoid import d_scaling_bounds, eligible
+from ..robust._mu_ellipsoid import barrier_tol, d_scaling_bounds, eligible
 from ..robust.mu import solve
 from ..systems.blocks import Structure
 from ..systems.freqresp import freqresp
@@ -27,8 +25,7 @@ def pointwise_bounds(N, st: Structure, omega: np.ndarray, rtol: float) -> list:
     method, each frequency warm-started from the last."""
     sc = complexified(st)
     G = freqresp((N.A, N.B, N.C, N.D), omega)
-    tol = min(1e-4, 0.1 * rtol)             # the barrier's, on beta^2
-    out = d_scaling_bounds(G, sc, tol=0.5 * tol, lower=False) if eligible(sc) \
+    out = d_scaling_bounds(G, sc, tol=barrier_tol(rtol), lower=False) if eligible(sc) \
         else [None] * omega.size
     prev = None
     for k in range(omega.size):
@@ -77,18 +74,7 @@ def end_bounds(N, st: Structure, rtol: float):
     """Certified bounds at 0 and at infinity: [(0.0, MuBounds), (inf, MuBounds)] (a grid of
     positive frequencies misses both; mu often peaks at DC)."""
     ends = [(0.0, freqresp((N.A, N.B, N.C, N.D), [0.0])[:, :, 0]), (np.inf, np.asarray(N.D))]
-    out = []
-    for w, g in ends:
-        # a complex structure of a few blocks: the ellipsoid method's scalings and perturbation
-        # start both searches (the barrier's bounded scalings can stay loose where the
-        # optimal ones are extreme, e.g. at DC next to an integrator)
-        warm = d_scaling_bounds(g[:, :, None], st, tol=1e-9)[0] if eligible(st) else None
-        b = solve(g, st, rtol=rtol, lower_budget=4, max_time=10.0, warm_start=warm)
-        if warm is not None and warm.upper < b.upper:
-            b = replace(b, upper=warm.upper, scalings=warm.scalings, residual=warm.residual,
-                        method=warm.method, _state=(warm._state[0], b._state[1]))
-        out.append((w, b))
-    return out
+    return [(w, solve(g, st, rtol=rtol, lower_budget=4, max_time=10.0)) for w, g in ends]
 
 
 def response_error(N, omega) -> float:

@@ -24,7 +24,7 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError, SmartBeamError
-from ..robust._mu_ellipsoid import d_scaling_bounds, eligible
+from ..robust._mu_ellipsoid import d_scaling_bound
 from ..robust.mu import solve
 from ..robust.mu_response import mu_response
 from ..synthesis.hinf import hinfsyn
@@ -158,8 +158,8 @@ def peak_lower(N, st, r, budget: int = 4, polish: bool = True) -> float:
     none."""
     g = freqresp((N.A, N.B, N.C, N.D), [r.peak_frequency])[:, :, 0]
     warm, found = r.peak_bounds, 0.0
-    if eligible(st) and (warm is None or warm.perturbation is None):
-        e = d_scaling_bounds(g[:, :, None], st, tol=1e-9)[0]
+    if warm is None or warm.perturbation is None:
+        e = d_scaling_bound(g, st, tol=1e-9)
         if e is not None and e.perturbation is not None:
             # mu at this frequency to 1e-4 (the iterations' quick analysis) or 1e-6
             if e.lower >= e.upper * (1 - (1e-6 if polish else 1e-4)):

@@ -36,7 +36,8 @@ from ._mu_upper import UpperState, _balancing_groups
 from ._square import square_form
 from .mu import _INFLATE, MuBounds, _certify, _scalings_from_state
 
-__all__ = ["eligible", "d_scaling_bounds", "RADIUS", "MAX_GROUPS"]
+__all__ = ["eligible", "barrier_tol", "d_scaling_bound", "d_scaling_bounds", "RADIUS",
+           "MAX_GROUPS"]
 
 #: the ball (natural-log units of the sigma-form scalings) around the balanced start searched:
 #: scaling ratios up to e^12 ~ 1.6e5 (D ratios ~ 2.7e10)
@@ -46,12 +47,32 @@ RADIUS = 12.0
 MAX_GROUPS = 5
 
 
-def eligible(s: Structure) -> bool:
-    """Whether ``s`` is complex (no real block) with at most :data:`MAX_GROUPS` groups."""
+def eligible(s: Structure, repeated: bool = True) -> bool:
+    """Whether ``s`` is complex (no real block) with 2 to :data:`MAX_GROUPS` scaling groups;
+    ``repeated=False``: and no repeated block (its diagonal D scalings are then the full
+    ones, so the bound is the structure's D-scaling bound, not only the diagonal one)."""
     if not all(isinstance(b, ComplexFull | ComplexRepeated) for b in s.blocks):
+        return False
+    if not repeated and any(isinstance(b, ComplexRepeated) and b.n > 1 for b in s.blocks):
         return False
     groups = sum(1 if isinstance(b, ComplexFull) else b.n for b in s.blocks)
     return 2 <= groups <= MAX_GROUPS
+
+
+def barrier_tol(rtol: float) -> float:
+    """The tolerance on beta matching the barrier method's (``min(1e-4, rtol / 10)`` on
+    beta^2, :func:`~smartbeam.robust.mu.solve`)."""
+    return 0.5 * min(1e-4, 0.1 * rtol)
+
+
+def d_scaling_bound(M: np.ndarray, s: Structure, *, tol: float, lower: bool = True,
+                    repeated: bool = True):
+    """:func:`d_scaling_bounds` of one matrix, or None (not :func:`eligible`, or not
+    settled)."""
+    if not eligible(s, repeated):
+        return None
+    return d_scaling_bounds(np.asarray(M, dtype=complex)[:, :, None], s, tol=tol,
+                            lower=lower)[0]
 
 
 def _balanced(absM2: np.ndarray, S: np.ndarray) -> np.ndarray:

@@ -167,6 +167,17 @@ def _closed_form_upper(M, s: Structure, smax: float):
     return cert, sc, f"closed form: {name}"
 
 
+def _ellipsoid_upper(M, s: Structure, rtol: float, lower: bool):
+    """The converged D-scaling bound of a complex structure of 2-5 blocks, none repeated
+    (:mod:`._mu_ellipsoid`: the optimum over scaling ratios up to e^12, where the barrier
+    method's bounded parameters can stay above it when the optimal scalings are extreme),
+    with the singular vectors' perturbation if ``lower``; or None. Imported here: that
+    module builds :class:`MuBounds`."""
+    from ._mu_ellipsoid import barrier_tol, d_scaling_bound
+
+    return d_scaling_bound(M, s, tol=barrier_tol(rtol), lower=lower, repeated=False)
+
+
 def _closed_form_lower(Mn, s: Structure):
     if len(s.blocks) != 1:
         return None
@@ -299,6 +310,9 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     resid = None        # sc.residual(M, beta), once _certify has computed it
     t0 = time.monotonic()
     lo, delta, small = 0.0, None, None
+    ell = _ellipsoid_upper(M, s, rtol, lower) if upper and not centered else None
+    if ell is not None and wdelta is None:
+        wdelta = ell._state[1]          # the singular vectors' perturbation starts the search
     if lower:
         lo, delta, small = _lower(M, Mn, s, smax, wdelta, seed, max_time, lower_budget,
                                   lower_polish)
@@ -306,6 +320,9 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
         closed = _closed_form_upper(M, s, smax)
         if closed is not None:
             (beta, resid), sc, method = closed
+        elif ell is not None:
+            beta, resid, sc, method, state = (ell.upper, ell.residual, ell.scalings,
+                                              ell.method, ell._state[0])
         else:
             sq = square_form(s)
             goal = max(lo * (1 + rtol), target) / smax

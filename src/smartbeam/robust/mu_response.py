@@ -20,9 +20,9 @@ from .._summary_repr import Summary, SummaryRepr, array_text, num, structure_tex
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError, ConvergenceError
 from ..systems._ss import as_arrays
-from ..systems.blocks import ComplexRepeated, as_structure
+from ..systems.blocks import as_structure
 from ..systems.freqresp import freqresp
-from ._mu_ellipsoid import d_scaling_bounds, eligible
+from ._mu_ellipsoid import barrier_tol, d_scaling_bounds, eligible
 from ._search import golden_max
 from .guarantee import GRID_ONLY, grid_only, whole_axis
 from .mu import MuBounds, recertify, solve
@@ -123,21 +123,14 @@ def _with_perturbation(r: MuBounds, found: MuBounds | None) -> MuBounds:
     return replace(r, _state=(r._state[0], found._state[1]))
 
 
-def _ellipsoid_ok(s) -> bool:
-    """Complex blocks, none repeated (diagonal D scalings are then the full ones), at most
-    :data:`~smartbeam.robust._mu_ellipsoid.MAX_GROUPS` of them: the converged bounds of
-    every frequency at once by the ellipsoid method cost less than the cheap pass."""
-    return eligible(s) and not any(isinstance(b, ComplexRepeated) and b.n > 1
-                                   for b in s.blocks)
-
-
 def _converged_all(G, s, rtol: float, lower: bool = True) -> list:
     """Converged, certified upper bounds (with the singular vectors' perturbations) of every
-    ``G[:, :, k]`` for :func:`_ellipsoid_ok` structures, to the barrier method's accuracy;
+    ``G[:, :, k]`` for complex structures of 2-5 blocks, none repeated
+    (:func:`~smartbeam.robust._mu_ellipsoid.eligible`), to the barrier method's accuracy;
     else (and where the ellipsoid method did not converge) None."""
-    if not _ellipsoid_ok(s):
+    if not eligible(s, repeated=False):
         return [None] * G.shape[2]
-    return d_scaling_bounds(G, s, tol=0.5 * min(1e-4, 0.1 * rtol), lower=lower)
+    return d_scaling_bounds(G, s, tol=barrier_tol(rtol), lower=lower)
 
 
 def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
@@ -161,7 +154,8 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
     bound is within ``rtol`` of it.
     """
     K = G.shape[2]
-    res = _converged_all(G, s, rtol, lower)
+    settled = _converged_all(G, s, rtol, lower)
+    res = list(settled)
     prev = None
     for k in range(K):
         if time.monotonic() > deadline:
@@ -174,7 +168,7 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
         prev = res[k]
     level = np.zeros(K, dtype=int)
     if not lower:       # converged by the ellipsoid method: nothing left to refine there
-        level[[k for k, b in enumerate(res) if b.method.endswith("ellipsoid method)")]] = 2
+        level[[k for k, b in enumerate(settled) if b is not None]] = 2
     found = None      # the best lower bound so far: its perturbation warm-starts the next
     done: set = set()
     n_full = 0
@@ -279,11 +273,8 @@ def mu_response(sys, blocks, omega=None, *, lower: bool = True, refine: bool = T
     i = int(np.argmax(up))
     if refine and omega is None and len(w) > 2:
         def f(x):
-            g = _freqresp(arrays, [x])
-            b = _converged_all(g, s, rtol, lower=False)[0]
-            if b is None:
-                b = solve(g[:, :, 0], s, lower=False, warm_start=res[i], rtol=rtol,
-                          full=False, max_newton=40, max_time=5.0, target=floor)
+            b = solve(_freqresp(arrays, [x])[:, :, 0], s, lower=False, warm_start=res[i],
+                      rtol=rtol, full=False, max_newton=40, max_time=5.0, target=floor)
             return b.upper, b, x
         a, b = w[max(i - 1, 0)], w[min(i + 1, len(w) - 1)]
         _, (_, bnd, x) = golden_max(f, a, b, iters=12)
