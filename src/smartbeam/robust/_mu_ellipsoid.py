@@ -32,7 +32,7 @@ import numpy as np
 
 from ..systems.blocks import ComplexFull, ComplexRepeated, Structure
 from ._mu_power import verify_perturbation
-from ._mu_upper import UpperState, _balancing_groups
+from ._mu_upper import UpperState, _balancing_groups, osborne_step
 from ._square import square_form
 from .mu import _INFLATE, MuBounds, _certify, _scalings_from_state
 
@@ -47,8 +47,8 @@ RADIUS = 12.0
 MAX_GROUPS = 5
 
 
-def eligible(s: Structure, repeated: bool = True) -> bool:
-    """Whether ``s`` is complex (no real block) with 2 to :data:`MAX_GROUPS` scaling groups;
+def eligible(s: Structure, repeated: bool = True, max_groups: int = MAX_GROUPS) -> bool:
+    """Whether ``s`` is complex (no real block) with 2 to ``max_groups`` scaling groups;
     ``repeated=False``: and no repeated block (its diagonal D scalings are then the full
     ones, so the bound is the structure's D-scaling bound, not only the diagonal one)."""
     if not all(isinstance(b, ComplexFull | ComplexRepeated) for b in s.blocks):
@@ -56,7 +56,7 @@ def eligible(s: Structure, repeated: bool = True) -> bool:
     if not repeated and any(isinstance(b, ComplexRepeated) and b.n > 1 for b in s.blocks):
         return False
     groups = sum(1 if isinstance(b, ComplexFull) else b.n for b in s.blocks)
-    return 2 <= groups <= MAX_GROUPS
+    return 2 <= groups <= min(max_groups, MAX_GROUPS)
 
 
 def barrier_tol(rtol: float) -> float:
@@ -66,10 +66,10 @@ def barrier_tol(rtol: float) -> float:
 
 
 def d_scaling_bound(M: np.ndarray, s: Structure, *, tol: float, lower: bool = True,
-                    repeated: bool = True):
+                    repeated: bool = True, max_groups: int = MAX_GROUPS):
     """:func:`d_scaling_bounds` of one matrix, or None (not :func:`eligible`, or not
     settled)."""
-    if not eligible(s, repeated):
+    if not eligible(s, repeated, max_groups):
         return None
     return d_scaling_bounds(np.asarray(M, dtype=complex)[:, :, None], s, tol=tol,
                             lower=lower)[0]
@@ -83,14 +83,8 @@ def _balanced(absM2: np.ndarray, S: np.ndarray) -> np.ndarray:
     A[:, np.arange(F), np.arange(F)] = 0.0
     v = np.ones(A.shape[:2])
     for _ in range(40):
-        row = np.einsum("kab,kb->ka", A, 1.0 / v)
-        col = np.einsum("kba,kb->ka", A, v)
-        ok = (row > 1e-300) & (col > 1e-300)
-        new = np.where(ok, np.sqrt(np.where(ok, col, 1.0) / np.where(ok, row, 1.0)), v)
-        new = np.sqrt(new * v)
-        new /= np.exp(np.log(new).mean(axis=1, keepdims=True))
-        done = float(np.abs(np.log(new / v)).max()) < 1e-2
-        v = new
+        v, done = osborne_step(v, np.einsum("kab,kb->ka", A, 1.0 / v),
+                               np.einsum("kba,kb->ka", A, v))
         if done:
             break
     return np.log(np.clip(v, 1e-12, 1e12))

@@ -78,6 +78,21 @@ def _balancing_groups(kinds: tuple, sizes: tuple):
     return S, g, normalize(par, x)
 
 
+def osborne_step(v: np.ndarray, row: np.ndarray, col: np.ndarray):
+    """One damped Jacobi step of Osborne's balancing of a nonnegative matrix A along the
+    last axis (a stack of problems is balanced at once): v = d^2 per group,
+    ``row = A (1/v)``, ``col = A^T v``; returns (the new v, normalized to geometric mean 1;
+    whether no entry moved by more than 1 %). Entries without off-diagonal mass stay."""
+    ok = (row > 1e-300) & (col > 1e-300)
+    if ok.all():                                   # the same values as the general branch
+        new = np.sqrt(col / row)
+    else:
+        new = np.where(ok, np.sqrt(np.where(ok, col, 1.0) / np.where(ok, row, 1.0)), v)
+    new = np.sqrt(new * v)                         # damped
+    new /= np.exp(np.log(new).sum(axis=-1, keepdims=True) / new.shape[-1])
+    return new, float(np.abs(np.log(new / v)).max()) < 1e-2
+
+
 def initial_state(sq: Square, Msq: np.ndarray, t0: np.ndarray | None = None) -> UpperState:
     """Osborne balancing of |M|^2 per scalar (per block for full blocks), as the fixed
     pre-scaling ``t`` of the state; the parameters start at D' = I, G' = 0. ``t0``: the
@@ -86,23 +101,13 @@ def initial_state(sq: Square, Msq: np.ndarray, t0: np.ndarray | None = None) -> 
     S, g, x0 = _balancing_groups(tuple(sq.kinds), tuple(sq.sizes))
     A = S.T @ (np.abs(Msq) ** 2) @ S
     np.fill_diagonal(A, 0.0)
-    tiny = 1e-300
     v = np.ones(A.shape[0])                        # v = d^2 per group
     if t0 is not None:
         first = np.unique(g, return_index=True)[1]
         v = t0[first] ** 2
         v /= np.exp(np.log(v).sum() / v.size)
     for _ in range(40):
-        row, col = A @ (1.0 / v), A.T @ v
-        ok = (row > tiny) & (col > tiny)
-        if ok.all():                               # the same values as the general branch
-            new = np.sqrt(col / row)
-        else:
-            new = np.where(ok, np.sqrt(np.where(ok, col, 1.0) / np.where(ok, row, 1.0)), v)
-        new = np.sqrt(new * v)                     # damped Jacobi step
-        new /= np.exp(np.log(new).sum() / new.size)   # = np.mean, without its dispatch
-        done = float(np.abs(np.log(new / v)).max()) < 1e-2
-        v = new
+        v, done = osborne_step(v, A @ (1.0 / v), A.T @ v)
         if done:
             break
     v = np.clip(v, 1e-12, 1e12)

@@ -167,15 +167,22 @@ def _closed_form_upper(M, s: Structure, smax: float):
     return cert, sc, f"closed form: {name}"
 
 
+#: one matrix at a time the ellipsoid method costs about what the barrier method does up to
+#: three scaling groups (measured per matrix: 2.2 against 4.1 ms for two, 5.8 against 4.1 ms
+#: for three); above, ~4x more, so there only the sweeps use it, for a whole grid at once
+_ELLIPSOID_ONE_MAX_GROUPS = 3
+
+
 def _ellipsoid_upper(M, s: Structure, rtol: float, lower: bool):
-    """The converged D-scaling bound of a complex structure of 2-5 blocks, none repeated
+    """The converged D-scaling bound of a complex structure of 2-3 blocks, none repeated
     (:mod:`._mu_ellipsoid`: the optimum over scaling ratios up to e^12, where the barrier
     method's bounded parameters can stay above it when the optimal scalings are extreme),
     with the singular vectors' perturbation if ``lower``; or None. Imported here: that
     module builds :class:`MuBounds`."""
     from ._mu_ellipsoid import barrier_tol, d_scaling_bound
 
-    return d_scaling_bound(M, s, tol=barrier_tol(rtol), lower=lower, repeated=False)
+    return d_scaling_bound(M, s, tol=barrier_tol(rtol), lower=lower, repeated=False,
+                           max_groups=_ELLIPSOID_ONE_MAX_GROUPS)
 
 
 def _closed_form_lower(Mn, s: Structure):
