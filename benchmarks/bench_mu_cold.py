@@ -9,7 +9,9 @@ lower=False)`` (the upper bound, what AB13MD computes) and by AB13MD with the re
 split into independent scalars (AB13MD has no repeated blocks; its bound is therefore for a
 larger uncertainty set, and ours must not exceed it). AB13MD runs in a subprocess under a
 timeout per matrix. Prints one row per matrix: size, structure, our time and bound,
-AB13MD's, and the ratios; then medians per group.
+AB13MD's, and the ratios; then medians per group. The column "both" is the default call
+``sb.mussv(M, blocks)`` (lower bound with its perturbation too, what a user gets), which
+AB13MD does not compute.
 
     python benchmarks/bench_mu_cold.py [--timeout 60] [--repeat 1]
 
@@ -114,8 +116,8 @@ def main():
     a = ap.parse_args()
     cases = paper_cases() + random_cases()
     print("| matrix | size | blocks | ours (s) | ours upper | ab13md (s) | ab13md | speed-up "
-          "| ours / ab13md |")
-    print("|---|---|---|---|---|---|---|---|---|")
+          "| ours / ab13md | both (s) [lower, upper] |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
     groups: dict = {}
     for name, M, blocks in cases:
         peer = run_ab13md(M, blocks, a.timeout)
@@ -125,14 +127,20 @@ def main():
             b = sb.mussv(M, blocks, lower=False)
             ts.append(time.perf_counter() - t)
         t = statistics.median(ts)
+        tb = []
+        for _ in range(a.repeat):
+            t0 = time.perf_counter()
+            bb = sb.mussv(M, blocks)
+            tb.append(time.perf_counter() - t0)
+        both = f"{statistics.median(tb):.3f} [{bb.lower:.6g}, {bb.upper:.6g}]"
         nb = len(as_structure(blocks).blocks)
         if peer is None:
             print(f"| {name} | {M.shape[0]} | {nb} | {t:.3f} | {b.upper:.6g} | did not finish "
-                  "| – | – | – |")
+                  f"| – | – | – | {both} |")
             continue
         ta, mu = peer
         print(f"| {name} | {M.shape[0]} | {nb} | {t:.3f} | {b.upper:.6g} | {ta:.3f} | "
-              f"{mu:.6g} | {ta / t:.1f}× | {b.upper / mu:.5f} |")
+              f"{mu:.6g} | {ta / t:.1f}× | {b.upper / mu:.5f} | {both} |")
         groups.setdefault(name.split(",")[0].split(" #")[0], []).append((ta / t, b.upper / mu))
     print("\n| group | median speed-up | max ours / ab13md |\n|---|---|---|")
     for g, v in groups.items():

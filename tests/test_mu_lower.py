@@ -126,3 +126,51 @@ def test_eigenvalue_near_one_from_a_nearby_start_matches_full_decomposition():
     ph = np.vdot(x1, x2) / abs(np.vdot(x1, x2))              # same eigenvector up to phase
     assert np.allclose(x2, ph * x1, atol=1e-9)
     assert np.allclose(np.vdot(w2, x2), np.vdot(w1, x1), atol=1e-9)  # w^* x invariant
+
+
+def _rank_one(seed, n):
+    rng = np.random.default_rng(seed)
+    u, v = (rng.standard_normal((n, 1)) + 1j * rng.standard_normal((n, 1)) for _ in range(2))
+    return u @ v.conj().T
+
+
+MIXED = [sb.RealRepeated(2), sb.ComplexRepeated(1), sb.RealRepeated(1), sb.ComplexFull(2, 2)]
+
+
+def test_cold_mussv_skips_the_multistart_once_the_gap_is_closed(monkeypatch):
+    """Cold mussv runs the power iteration, then the upper bound, then the rest of the
+    lower-bound search only while the gap exceeds rtol: on a rank-one matrix (mu equals the
+    D-G bound) the power iteration closes it, and no SLSQP start runs."""
+    import smartbeam.robust._mu_lower as ml
+
+    calls = []
+    real = ml._multistart
+    monkeypatch.setattr(ml, "_multistart", lambda *a, **k: calls.append(1) or real(*a, **k))
+    M = _rank_one(3, 6)
+    b = sb.mussv(M, MIXED, rtol=1e-3)
+    assert b.upper <= b.lower * (1 + 1e-3) * (1 + 1e-9)
+    assert verify_perturbation(M, b.perturbation)
+    assert calls == []
+    sb.mussv(M, MIXED, upper=False)                      # the unstaged search does run it
+    assert calls
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_cold_mussv_bounds_match_the_separate_searches(seed):
+    """The staged search (power iteration, upper bound, then the rest with the upper bound
+    as target) is as good as the two bounds computed separately: the upper bound is the
+    converged one or within rtol of the lower bound, the lower bound the full search's or
+    within rtol of the upper bound, and its perturbation is verified."""
+    rng = np.random.default_rng(seed)
+    M = rng.standard_normal((6, 6)) + 1j * rng.standard_normal((6, 6))
+    rtol = 1e-3
+    both = sb.mussv(M, MIXED, rtol=rtol)
+    up = sb.mussv(M, MIXED, lower=False, rtol=rtol).upper
+    lo = sb.mussv(M, MIXED, upper=False, rtol=rtol).lower
+    assert both.lower <= both.upper
+    assert both.upper <= max(up, both.lower * (1 + rtol)) * (1 + 1e-9)
+    assert both.lower >= min(lo, both.upper / (1 + rtol)) * (1 - 1e-6)
+    if both.perturbation is not None:
+        assert verify_perturbation(M, both.perturbation)
+        s = sb.systems.blocks.as_structure(MIXED)
+        assert_allclose(1.0 / s.delta_norm(both.perturbation), both.lower, rtol=1e-12)

@@ -278,7 +278,8 @@ def local_search(prob: Problem, delta0: np.ndarray, maxiter: int):
 def lower_bound(M: np.ndarray, s: Structure, *, warm: np.ndarray | None = None,
                 n_random: int = 4, maxiter: int = 100, max_time: float = 30.0,
                 seed: int = 0, target: float | None = None, patience: int = 6,
-                max_starts: int | None = None, power: bool = True, polish: bool = True):
+                max_starts: int | None = None, power: bool = True, polish: bool = True,
+                power_only: bool = False, start: tuple | None = None):
     """Best verified destabilizing perturbation found, as ``(lower, delta)``; ``(0, None)``
     if none is found.
 
@@ -290,14 +291,21 @@ def lower_bound(M: np.ndarray, s: Structure, *, warm: np.ndarray | None = None,
     purely real structures, or no convergence) SLSQP runs from several starts (keeping the
     power iteration's result) and stops early once ``lower >= target`` (e.g. the upper bound),
     or after ``patience`` further starts that did not improve the best one (2 when a warm start
-    succeeded), or after ``max_starts`` starts."""
+    succeeded), or after ``max_starts`` starts.
+
+    The search can run in two stages: ``power_only`` returns the power iteration's result
+    (``(0, None)`` without a complex block); ``start`` (that result) continues from it
+    without repeating it, e.g. once an upper bound is known as ``target``."""
     deadline = time.monotonic() + max_time
-    prob = Problem(M, s)
-    p_best, p_delta = 0.0, None
-    if power and s.has_complex:
+    p_best, p_delta = (0.0, None) if start is None else start
+    if start is None and power and s.has_complex:
         p_best, p_delta, _ = power_search(
             M, s, warm=warm, seed=seed, n_starts=2 if warm is not None else 4,
             max_time=min(1.0, 0.25 * max_time))
+    if power_only:
+        return p_best, p_delta
+    prob = Problem(M, s)
+    if power and s.has_complex:
         if p_delta is not None:
             if target is not None and p_best >= target * (1 - 1e-6):
                 return p_best, p_delta

@@ -20,10 +20,9 @@ from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, num, structure_text
 from .._threads import with_blas_threads
 from ..errors import ConfigError
-from ..systems.blocks import ComplexFull, ComplexRepeated, RealRepeated, Structure, as_structure
+from ..systems.blocks import ComplexFull, ComplexRepeated, Structure, as_structure
 from . import _mu_closed_form as cf
-from ._mu_lower import lower_bound, verify_perturbation
-from ._mu_real import real_search
+from ._mu_solve_lower import exact_test, lower_stage
 from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
 from ._square import square_form
 from ._svd import norm2
@@ -185,18 +184,6 @@ def _ellipsoid_upper(M, s: Structure, rtol: float, lower: bool):
                            max_groups=_ELLIPSOID_ONE_MAX_GROUPS)
 
 
-def _closed_form_lower(Mn, s: Structure):
-    if len(s.blocks) != 1:
-        return None
-    b = s.blocks[0]
-    fun = {ComplexFull: cf.full_block, ComplexRepeated: cf.complex_repeated,
-           RealRepeated: cf.real_repeated}[type(b)]
-    mu, delta = fun(Mn)[:2]
-    if delta is None:
-        return None
-    return mu, delta
-
-
 @with_blas_threads
 def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
           rtol: float = 1e-3, max_time: float = 60.0, seed: int = 0) -> MuBounds:
@@ -239,7 +226,9 @@ def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     skipped; e.g. three RealRepeated(18) blocks need 1,945). Single blocks use the closed
     forms (sigma_max, spectral radius, largest real eigenvalue). Lower bound: a power
     iteration for mixed structures, then a constrained search for the smallest structured
-    Delta with an eigenvalue of :math:`M\Delta` at 1. Purely real structures of two or
+    Delta with an eigenvalue of :math:`M\Delta` at 1; without ``warm_start`` the upper bound
+    is computed between the two, and the constrained search runs only if the gap is still
+    above ``rtol`` (and stops once it is below). Purely real structures of two or
     three blocks (small rank): an exact search of the cube's edges by Kronecker pencils (two
     scalars: the lower bound is mu, and mu = 0 is decided; if the scalings do not certify it,
     ``upper`` is 0 and ``method`` says the exact test is the certificate) and a face scan
@@ -316,13 +305,16 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     beta, sc, method, state = smax * _INFLATE, triv, "trivial: sigma_max", None
     resid = None        # sc.residual(M, beta), once _certify has computed it
     t0 = time.monotonic()
-    lo, delta, small = 0.0, None, None
+    lo, delta, small, rest = 0.0, None, None, None
     ell = _ellipsoid_upper(M, s, rtol, lower) if upper and not centered else None
     if ell is not None and wdelta is None:
         wdelta = ell._state[1]          # the singular vectors' perturbation starts the search
     if lower:
-        lo, delta, small = _lower(M, Mn, s, smax, wdelta, seed, max_time, lower_budget,
-                                  lower_polish)
+        # cold, both bounds: the power iteration, then the upper bound, then the rest of the
+        # search only if the gap is still open (it stops once within rtol of the upper bound)
+        staged = upper and warm_start is None and wdelta is None and not centered
+        lo, delta, small, rest = lower_stage(M, Mn, s, smax, wdelta, seed, max_time,
+                                             lower_budget, lower_polish, staged)
     if upper:
         closed = _closed_form_upper(M, s, smax)
         if closed is not None:
@@ -331,27 +323,22 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
             beta, resid, sc, method, state = (ell.upper, ell.residual, ell.scalings,
                                               ell.method, ell._state[0])
         else:
-            sq = square_form(s)
             goal = max(lo * (1 + rtol), target) / smax
-            state = upper_bound(sq, sq.pad(Mn), warm=wst, full=full, target=goal,
-                                tol=min(1e-4, 0.1 * rtol), max_newton=max_newton,
-                                max_time=max(max_time - (time.monotonic() - t0), 0.5),
-                                centered=centered)
-            cand = _scalings_from_state(sq, state, smax)
-            cert = _certify(M, cand, smax)
-            if cert is not None and cert[0] < beta:
-                (beta, resid), sc = cert, cand
-                method = ("D-G scaling" if s.has_real else "D scaling") + (
-                    " (full blocks)" if state.full else " (diagonal)")
-                if full and full_skipped(sq):
-                    method += (f"; full Hermitian scalings skipped ({full_skipped(sq)} "
-                               f"parameters > {FULL_MAX_PARAMS})")
+            left = max(max_time - (time.monotonic() - t0), 0.5)
+            state, found = _dg_upper(M, Mn, s, smax, wst, full, goal, rtol, max_newton, left,
+                                     centered)
+            if found is not None and found[0] < beta:
+                beta, resid, sc, method = found
     if sc is triv:
         beta = smax * _INFLATE
+    if rest is not None and beta > lo * (1 + rtol):
+        lo2, d2 = rest(beta / (smax * (1 + rtol)))
+        if lo2 > lo:
+            lo, delta = lo2, d2
     if lo > beta:
         beta, resid = lo, None
     if small is not None:
-        exact, method = _exact_test(small, upper, beta, lo, method)
+        exact, method = exact_test(small, upper, beta, lo, method)
         if exact != beta:
             beta, resid = exact, None
     if resid is None:
@@ -361,41 +348,24 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
                     (state, dn))
 
 
-def _lower(M, Mn, s: Structure, smax, wdelta, seed, max_time, lower_budget, lower_polish):
-    """(lower bound, its verified perturbation or None, the small real search or None) of
-    :func:`solve`; ``Mn = M / smax``."""
-    lo, delta, small = 0.0, None, None
-    closed = _closed_form_lower(Mn, s)
-    if closed is None:
-        # two or three real scalars: exact edges / face scan (docs/mu.md)
-        small = real_search(Mn, s)
-    if small is not None and small.status != "unresolved":
-        found = (small.lower, small.delta)
-    else:
-        found = closed if closed is not None else lower_bound(
-            Mn, s, warm=wdelta, seed=seed, max_time=max_time, max_starts=lower_budget,
-            polish=lower_polish)
-    if found[1] is not None and found[0] > 1e-9:
-        d = np.asarray(found[1], dtype=complex) / smax
-        if verify_perturbation(M, d):
-            lo, delta = 1.0 / s.delta_norm(d), d
-    return lo, delta, small
-
-
-def _exact_test(small, upper: bool, beta: float, lo: float, method: str):
-    """(upper bound, method text) of :func:`solve` after the small real search ``small``."""
-    if small.status == "zero" and upper and beta > 0:
-        beta = 0.0
-        method += ("; upper 0 by the exact test (the scalings do not certify it): "
-                   + small.detail)
-    elif small.status == "zero":
-        method += ("; mu = 0 also by the exact test: " if upper else
-                   "; mu = 0 by the exact test (upper bound not computed): ") + small.detail
-    elif small.status in ("exact", "search"):
-        method += "; lower bound: " + small.detail
-    elif lo == 0 and beta > 0:
-        method += "; lower bound 0 unresolved (mu may be 0 or not): " + small.detail
-    return beta, method
+def _dg_upper(M, Mn, s: Structure, smax, wst, full, goal, rtol, max_newton, max_time,
+              centered):
+    """(optimizer state, (beta, residual, scalings, method) or None) of :func:`solve`'s D-G
+    upper bound: the barrier optimization, then the certificate recomputed on ``M``."""
+    sq = square_form(s)
+    state = upper_bound(sq, sq.pad(Mn), warm=wst, full=full, target=goal,
+                        tol=min(1e-4, 0.1 * rtol), max_newton=max_newton, max_time=max_time,
+                        centered=centered)
+    cand = _scalings_from_state(sq, state, smax)
+    cert = _certify(M, cand, smax)
+    if cert is None:
+        return state, None
+    method = ("D-G scaling" if s.has_real else "D scaling") + (
+        " (full blocks)" if state.full else " (diagonal)")
+    if full and full_skipped(sq):
+        method += (f"; full Hermitian scalings skipped ({full_skipped(sq)} "
+                   f"parameters > {FULL_MAX_PARAMS})")
+    return state, (cert[0], cert[1], cand, method)
 
 
 def _check_options(s: Structure, warm_start, rtol, max_time, seed):
