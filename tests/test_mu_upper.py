@@ -233,6 +233,39 @@ def test_full_scaling_newton_system_matches_the_basis_matrix_reference():
         assert_allclose(grad, grad_ref, rtol=1e-9, atol=1e-9 * np.abs(grad_ref).max())
 
 
+def test_dense_newton_system_matches_the_reference_and_the_gathers():
+    """The stacked-basis Newton system of small problems (_mu_dense: Gram matrices of
+    L^-1 S_i L^-*) equals _reference_kkt and the entry gathers, and its S and shifted D
+    (one product each) give the same barrier value."""
+    from smartbeam.robust import _mu_barrier as mb
+
+    rng = np.random.default_rng(1)
+    for kinds, sizes in ((("r", "r", "f"), (3, 2, 2)), (("f", "r", "c", "r"), (2, 3, 2, 1)),
+                         (("c", "f", "f", "r"), (3, 1, 2, 2)), (("r", "r"), (1, 4)),
+                         (("r", "c", "r", "f"), (4, 3, 3, 2))):
+        par = param_for(kinds, sizes, True)
+        assert mb.use_dense(par)
+        N = par.N
+        M = (rng.standard_normal((N, N)) + 1j * rng.standard_normal((N, N))) / N
+        bar, z, _ = _barrier_at_identity(par, M, g=0.01 * rng.standard_normal(par.pG))
+        v_dense, fac = bar.value(z, 10.0)
+        K, grad = bar.kkt_dense(z, 10.0, fac)
+        K_ref, grad_ref = _reference_kkt(bar, z, 10.0, fac)
+        K_ent, grad_ent = (np.array(v) for v in bar.kkt_entries(z, 10.0, fac))
+        for K2, g2 in ((K_ref, grad_ref), (K_ent, grad_ent)):
+            assert_allclose(K, K2, rtol=1e-9, atol=1e-9 * np.abs(K2).max())
+            assert_allclose(grad, g2, rtol=1e-9, atol=1e-9 * np.abs(g2).max())
+        D, G = par.mats(z[:-1])
+        GM = G @ M
+        S = z[-1] * bar.Dk + bar.b * D - M.conj().T @ D @ M - 1j * (GM - GM.conj().T)
+        Dsh = D - 1e-8 / N * float(par.a @ z[:par.pD]) * np.eye(N)
+        v = (10.0 * z[-1] - np.linalg.slogdet(S)[1] - np.linalg.slogdet(Dsh)[1]
+             - np.log(bar.R2 - z[par.pD:-1] @ z[par.pD:-1]))
+        assert_allclose(v_dense, v, rtol=1e-12)
+    big = param_for(("r", "r", "r", "f"), (8, 8, 8, 4), True)     # the paper's 28 x 28
+    assert not mb.use_dense(big)
+
+
 def test_large_newton_step_by_cholesky_equals_the_lu_of_the_kkt_system():
     """The full parametrization's Newton step eliminates tr D = N by a Cholesky
     factorization of the Hessian block (reused buffers): the same step as the LU of the

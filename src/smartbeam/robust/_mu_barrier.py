@@ -14,6 +14,7 @@ import math
 import numpy as np
 import scipy.linalg as sla
 
+from ._mu_dense import DenseSystem, use_dense
 from ._mu_scalings import EPS, Param, Work, sandwich
 
 __all__ = ["Barrier", "center"]
@@ -30,6 +31,7 @@ class Barrier:
         self.work = Work() if work is None else work     # scratch of the full Hessian
         self.a = a                 # normalization a @ x[:pD] = N
         self.dk = np.real(np.diag(Dk)).copy()
+        self._dense = None         # DenseSystem of kkt_dense, built on first use
 
     def value(self, z, tau):
         """phi at z = (x, s) and the factors reused by :meth:`newton` (inf, None outside)."""
@@ -64,6 +66,13 @@ class Barrier:
         return S, float(np.sum(np.log(e))), e
 
     def _s_entries(self, x, s, shift):
+        if use_dense(self.par):
+            S, Dsh = self.dense().matrices(np.append(x, s))
+            try:
+                Ld = np.linalg.cholesky(Dsh)
+            except np.linalg.LinAlgError:
+                return None, 0.0, None
+            return S, 2.0 * float(np.sum(np.log(np.diag(Ld).real))), Ld
         D, G = self.par.mats(x)
         GM = G @ self.M
         S = s * self.Dk + self.b * D - self.Mh @ D @ self.M - 1j * (GM - GM.conj().T)
@@ -77,7 +86,21 @@ class Barrier:
         """Newton direction (with tr D fixed) and decrement."""
         if not self.par.full:
             return self.newton_diag(z, tau, fac)
+        if use_dense(self.par):
+            return _solve_kkt(*self.kkt_dense(z, tau, fac))
         return self.newton_entries(z, tau, fac)
+
+    def kkt_dense(self, z, tau, fac):
+        """(KKT matrix, gradient) of the full parametrization from the stacked basis
+        (:mod:`~smartbeam.robust._mu_dense`; small problems)."""
+        Ls, Ld, q = fac
+        return self.dense().kkt(Ls, Ld, tau, z[self.par.pD:-1], self.R2 - q, self.a)
+
+    def dense(self) -> DenseSystem:
+        """The stacked derivatives of this level (built on first use)."""
+        if self._dense is None:
+            self._dense = DenseSystem(self.par, self.M, self.Dk, self.b)
+        return self._dense
 
     def newton_diag(self, z, tau, fac):
         """:meth:`newton` for diagonal D and G in two N x N products.
