@@ -169,7 +169,7 @@ class _Polisher:
 
 
 def polish(s, blocks, ups: dict, rtol: float, floor: float = 0.0, *, max_diag: int = 150,
-           max_full: int = 12, max_time: float = 120.0, chain: bool = True) -> dict:
+           max_full: int = 13, max_time: float = 120.0, chain: bool = True) -> dict:
     """Lower the largest values of ``ups`` (``{omega: certified upper bound}``) in place.
 
     ``chain``: first visit every frequency above the goal in ascending order (cheap when

@@ -20,10 +20,11 @@ from .._summary_repr import Summary, SummaryRepr, array_text, num, structure_tex
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError, ConvergenceError
 from ..systems._ss import as_arrays
-from ..systems.blocks import as_structure
+from ..systems.blocks import ComplexFull, as_structure
 from ..systems.freqresp import freqresp
 from ._mu_ellipsoid import barrier_tol, d_scaling_bounds, eligible
 from ._search import golden_max
+from ._svd import svd
 from .guarantee import GRID_ONLY, grid_only, whole_axis
 from .mu import MuBounds, recertify, solve
 
@@ -133,13 +134,28 @@ def _converged_all(G, s, rtol: float, lower: bool = True) -> list:
     return d_scaling_bounds(G, s, tol=barrier_tol(rtol), lower=lower)
 
 
+def full_block_floor(G, s) -> float:
+    """A lower bound on the peak of mu over the matrices ``G[:, :, k]``: the largest
+    sigma_max of a full complex block's own part M_ii (the perturbation of that block
+    alone, of norm 1/sigma_max, makes I - M Delta singular); 0 without full blocks."""
+    best = 0.0
+    for b, rs, cs in zip(s.blocks, s.row_slices, s.col_slices, strict=True):
+        if isinstance(b, ComplexFull) and G.shape[2]:
+            sub = np.moveaxis(G[cs, rs, :], -1, 0)
+            best = max(best, float(svd(sub, compute_uv=False)[:, 0].max()))
+    return best
+
+
 def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
                    deadline: float = np.inf, cheap_newton: int = 2,
                    full_solves: int = 8, floor: float = 0.0) -> list:
     """Certified bounds at every ``G[:, :, k]``, tight where the peak can be.
 
     Pass 1: a cheap upper bound at each frequency (a few Newton steps of the diagonal D-G
-    optimization, warm-started from the previous frequency). Then best-first refinement: the
+    optimization, warm-started from the previous solved frequency), or, where the previous
+    solved frequency's scalings already certify a value at or below a lower bound on the
+    peak (``floor``, or :func:`full_block_floor`), that recertified value (it cannot set
+    the peak). Then best-first refinement: the
     frequency with the largest upper bound is solved to the next level (1: diagonal D-G
     converged with a lower bound; 2: full Hermitian scalings), its scalings re-certify its
     neighbours, until the largest upper bound sits at a fully refined frequency or is within
@@ -156,12 +172,18 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
     K = G.shape[2]
     settled = _converged_all(G, s, rtol, lower)
     res = list(settled)
+    skip = max(floor, full_block_floor(G, s))
     prev = None
     for k in range(K):
         if time.monotonic() > deadline:
             raise ConvergenceError(f"mu sweep: time budget spent after {k} of {K} "
                                    "frequencies; raise max_time or pass fewer frequencies",
                                    iterations=k)
+        if res[k] is None and skip > 0 and prev is not None:
+            b = recertify(G[:, :, k], s, prev)
+            if b is not None and b.upper <= skip:
+                res[k] = b          # below a lower bound on the peak: cannot set it
+                continue
         if res[k] is None:
             res[k] = solve(G[:, :, k], s, lower=False, warm_start=prev, rtol=rtol,
                            full=False, max_newton=cheap_newton, max_time=1.0)

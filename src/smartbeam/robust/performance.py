@@ -201,11 +201,22 @@ def _weighted(N, nd: int, ny: int, W):
     return Ab, Bb, Cb, Db
 
 
-def _polished_band(sysw, blocks, sw, sel, rtol: float) -> np.ndarray:
+def _polished_band(sysw, blocks, sw, sel, rtol: float, nominal_peak: float) -> np.ndarray:
     """The sweep's upper curve with its values inside the band polished (the band's peak is
     reported: it must not be a loose curve value), down to a lower bound on the band's peak
-    (a verified perturbation at the band's largest upper value); and that lower bound."""
+    (a verified perturbation at the band's largest upper value); and that lower bound.
+    ``nominal_peak``: the band's largest nominal performance, a lower bound on its peak."""
     ups = {float(x): float(u) for x, u in zip(sw.omega[sel], sw.upper[sel], strict=True)}
+    # the sweep certifies values below a lower bound on the whole peak cheaply (recertified
+    # scalings, possibly loose): a few Newton steps along the band make the values that can
+    # be the band's peak comparable, so that its largest one is where the peak is
+    prev = None
+    for x in sorted(ups):
+        if ups[x] <= nominal_peak:
+            continue                  # mu there is at most the band's peak
+        prev = solve(freqresp(sysw, [x])[..., 0], blocks, lower=False, warm_start=prev,
+                     rtol=rtol, full=False, max_newton=2, max_time=1.0)
+        ups[x] = min(ups[x], prev.upper)
     top = max(ups, key=ups.get)       # a lower bound there is a floor for the band's peak
     low = solve(freqresp(sysw, [top])[..., 0], blocks, upper=False, lower_budget=2,
                 warm_start=sw.critical)
@@ -333,7 +344,8 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
             raise ConfigError("band_rad_s", band_rad_s, "no frequency of omega lies in the band")
         band_lower = float(sw.lower[sel].max())
         if kind == "ss":
-            upper, band_lower = _polished_band(sysw, blocks, sw, sel, rtol)
+            upper, band_lower = _polished_band(sysw, blocks, sw, sel, rtol,
+                                               float(nominal[sel].max()))
         band_peaks = {"nominal": float(nominal[sel].max()),
                       "mu_upper": float(upper[sel].max()),
                       "mu_lower": band_lower,
