@@ -55,3 +55,74 @@ def test_unstable_or_mismatched_systems_are_rejected():
         sb.mu_response((-A, B, C, D), [sb.ComplexFull(2, 2)])
     with pytest.raises(ConfigError):
         sb.mu_response((A, B, C, D), [sb.ComplexFull(3, 2)])
+
+
+def _rp_like_system(seed=0, n=6):
+    """A random stable system with two real scalars, a repeated real pair and a 2 x 2 full
+    block (the shape of the paper's robust-performance problem)."""
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n))
+    A -= (np.max(np.linalg.eigvals(A).real) + 0.3) * np.eye(n)
+    return A, rng.standard_normal((n, 6)), rng.standard_normal((6, n)), np.zeros((6, 6))
+
+
+BLOCKS = [sb.RealRepeated(1), sb.RealRepeated(1), sb.RealRepeated(2), sb.ComplexFull(2, 2)]
+
+
+@pytest.mark.parametrize("seed", range(3))
+def test_stacked_recertification_equals_one_matrix_at_a_time(seed):
+    """recertify_many (one stacked eigenvalue problem) gives recertify's bound on every
+    matrix (inf where recertify gives None), and each bound's certificate holds."""
+    from smartbeam.robust._mu_recertify import recertify_many
+    from smartbeam.robust.mu import CERT_TOL, recertify, solve
+    from smartbeam.systems.blocks import as_structure
+    from smartbeam.systems.freqresp import freqresp
+
+    s = as_structure(BLOCKS)
+    G = freqresp(_rp_like_system(seed), np.logspace(-1, 1, 25))
+    ref = solve(G[:, :, 12], s, lower=False, full=False, max_newton=3)
+    ups, make = recertify_many(G, s, ref)
+    for k in range(G.shape[2]):
+        one = recertify(G[:, :, k], s, ref)
+        if one is None:
+            assert ups[k] == np.inf
+            continue
+        assert_allclose(ups[k], one.upper, rtol=1e-10)
+        b = make(k)
+        assert b.scalings.residual(G[:, :, k], b.upper) <= CERT_TOL * b.sigma_max**2
+    assert np.isfinite(ups).sum() >= 5          # the test is not vacuous
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_pass_one_skip_keeps_certified_values_and_the_peak(seed, monkeypatch):
+    """Pass 1 gives a frequency whose previous scalings certify a value below a lower bound
+    on the peak (here the largest sigma_max of the full block's own part) no Newton steps:
+    fewer solves, every value still certified, and the same peak bounds as without the
+    skip (such frequencies cannot set the peak). The lower bound is one: sigma_max(M_22)
+    <= mu <= mussv's upper bound at every frequency."""
+    import smartbeam.robust.mu_response as mr
+    from smartbeam.systems.blocks import as_structure
+    from smartbeam.systems.freqresp import freqresp
+
+    s = as_structure(BLOCKS)
+    G = freqresp(_rp_like_system(seed), np.logspace(-1, 1, 60))
+    cheap = []
+    real_solve = mr.solve
+
+    def counting(*a, **k):
+        cheap.append(k.get("max_newton") == 2)
+        return real_solve(*a, **k)
+
+    monkeypatch.setattr(mr, "solve", counting)
+    on = mr.sweep_matrices(G, s, rtol=1e-3, lower=True)
+    n_on, cheap[:] = sum(cheap), []
+    floor = mr.full_block_floor(G, s)
+    monkeypatch.setattr(mr, "full_block_floor", lambda G, s: 0.0)
+    off = mr.sweep_matrices(G, s, rtol=1e-3, lower=True)
+    assert n_on < sum(cheap)
+    for k, b in enumerate(on):
+        assert b.scalings.residual(G[:, :, k], b.upper) <= 1e-9 * b.sigma_max**2
+        assert np.linalg.norm(G[4:, 4:, k], 2) <= b.upper * (1 + 1e-12)
+    assert floor == pytest.approx(max(np.linalg.norm(G[4:, 4:, k], 2) for k in range(60)))
+    assert_allclose(max(b.upper for b in on), max(b.upper for b in off), rtol=1e-3)
+    assert_allclose(max(b.lower for b in on), max(b.lower for b in off), rtol=1e-3)

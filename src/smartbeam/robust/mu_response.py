@@ -23,6 +23,7 @@ from ..systems._ss import as_arrays
 from ..systems.blocks import ComplexFull, as_structure
 from ..systems.freqresp import freqresp
 from ._mu_ellipsoid import barrier_tol, d_scaling_bounds, eligible
+from ._mu_recertify import recertify_many
 from ._search import golden_max
 from ._svd import svd
 from .guarantee import GRID_ONLY, grid_only, whole_axis
@@ -146,6 +147,41 @@ def full_block_floor(G, s) -> float:
     return best
 
 
+def _cheap_pass(G, s, res, skip: float, rtol: float, cheap_newton: int, deadline: float):
+    """Pass 1 of :func:`sweep_matrices`, in place on ``res``: each unsettled frequency keeps
+    the previous solved frequency's scalings if they certify at most ``skip`` (a lower bound
+    on the peak: it cannot set it), else gets ``cheap_newton`` warm-started Newton steps.
+    The scalings are tried on a run of the next frequencies at once (speculatively: the
+    run ends at the first that needs a solve), the run doubling while all pass."""
+    K, prev, k, run = G.shape[2], None, 0, 8
+    smax = svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0] if skip > 0 else None
+    while k < K:
+        if time.monotonic() > deadline:
+            raise ConvergenceError(f"mu sweep: time budget spent after {k} of {K} "
+                                   "frequencies; raise max_time or pass fewer frequencies",
+                                   iterations=k)
+        if res[k] is None and skip > 0 and prev is not None:
+            idx = []
+            for j in range(k, min(k + run, K)):
+                if res[j] is not None:
+                    break
+                idx.append(j)
+            ups, make = recertify_many(G[:, :, idx], s, prev, smax[idx])
+            passed = int(np.argmin(ups <= skip)) if not np.all(ups <= skip) else len(idx)
+            for i in range(passed):
+                res[idx[i]] = make(i)   # below a lower bound on the peak: cannot set it
+            k += passed
+            if passed == len(idx):
+                run = min(2 * run, 64)
+                continue
+            run = 8                 # frequency k needs a solve
+        if res[k] is None:
+            res[k] = solve(G[:, :, k], s, lower=False, warm_start=prev, rtol=rtol,
+                           full=False, max_newton=cheap_newton, max_time=1.0)
+        prev = res[k]
+        k += 1
+
+
 def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
                    deadline: float = np.inf, cheap_newton: int = 2,
                    full_solves: int = 8, floor: float = 0.0) -> list:
@@ -172,22 +208,8 @@ def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
     K = G.shape[2]
     settled = _converged_all(G, s, rtol, lower)
     res = list(settled)
-    skip = max(floor, full_block_floor(G, s))
-    prev = None
-    for k in range(K):
-        if time.monotonic() > deadline:
-            raise ConvergenceError(f"mu sweep: time budget spent after {k} of {K} "
-                                   "frequencies; raise max_time or pass fewer frequencies",
-                                   iterations=k)
-        if res[k] is None and skip > 0 and prev is not None:
-            b = recertify(G[:, :, k], s, prev)
-            if b is not None and b.upper <= skip:
-                res[k] = b          # below a lower bound on the peak: cannot set it
-                continue
-        if res[k] is None:
-            res[k] = solve(G[:, :, k], s, lower=False, warm_start=prev, rtol=rtol,
-                           full=False, max_newton=cheap_newton, max_time=1.0)
-        prev = res[k]
+    _cheap_pass(G, s, res, max(floor, full_block_floor(G, s)), rtol, cheap_newton,
+                deadline)
     level = np.zeros(K, dtype=int)
     if not lower:       # converged by the ellipsoid method: nothing left to refine there
         level[[k for k, b in enumerate(settled) if b is not None]] = 2
