@@ -150,36 +150,42 @@ def full_block_floor(G, s) -> float:
 def _cheap_pass(G, s, res, skip: float, rtol: float, cheap_newton: int, deadline: float):
     """Pass 1 of :func:`sweep_matrices`, in place on ``res``: each unsettled frequency keeps
     the previous solved frequency's scalings if they certify at most ``skip`` (a lower bound
-    on the peak: it cannot set it), else gets ``cheap_newton`` warm-started Newton steps.
-    The scalings are tried on a run of the next frequencies at once (speculatively: the
-    run ends at the first that needs a solve), the run doubling while all pass."""
-    K, prev, k, run = G.shape[2], None, 0, 8
+    on the peak: it cannot set it) and at most :data:`_MAX_STALE` frequencies in a row do
+    so, else gets ``cheap_newton`` warm-started Newton steps. The scalings are tried on
+    those next frequencies at once (stacked; the run ends at the first that needs a
+    solve)."""
+    K, prev, k, last = G.shape[2], None, 0, 0
     smax = svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0] if skip > 0 else None
     while k < K:
         if time.monotonic() > deadline:
             raise ConvergenceError(f"mu sweep: time budget spent after {k} of {K} "
                                    "frequencies; raise max_time or pass fewer frequencies",
                                    iterations=k)
-        if res[k] is None and skip > 0 and prev is not None:
+        if res[k] is None and skip > 0 and prev is not None and k < last + _MAX_STALE:
             idx = []
-            for j in range(k, min(k + run, K)):
+            for j in range(k, min(K, last + _MAX_STALE)):
                 if res[j] is not None:
                     break
                 idx.append(j)
             ups, make = recertify_many(G[:, :, idx], s, prev, smax[idx])
-            passed = int(np.argmin(ups <= skip)) if not np.all(ups <= skip) else len(idx)
+            passed = len(idx) if np.all(ups <= skip) else int(np.argmin(ups <= skip))
             for i in range(passed):
                 res[idx[i]] = make(i)   # below a lower bound on the peak: cannot set it
             k += passed
             if passed == len(idx):
-                run = min(2 * run, 64)
                 continue
-            run = 8                 # frequency k needs a solve
         if res[k] is None:
             res[k] = solve(G[:, :, k], s, lower=False, warm_start=prev, rtol=rtol,
                            full=False, max_newton=cheap_newton, max_time=1.0)
-        prev = res[k]
+        prev, last = res[k], k + 1
         k += 1
+
+
+#: at most this many frequencies in a row keep the previous solved frequency's scalings in
+#: pass 1: stale scalings certify loose values (measured on the study's H2 robust-performance
+#: curve with no limit: 1.74x the values of a solve at every frequency at the median, 10x at
+#: most; with 3: 1.02x and 2.7x)
+_MAX_STALE = 3
 
 
 def sweep_matrices(G, s, *, rtol: float = 1e-3, lower: bool = True,
