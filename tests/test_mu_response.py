@@ -126,3 +126,31 @@ def test_pass_one_skip_keeps_certified_values_and_the_peak(seed, monkeypatch):
     assert floor == pytest.approx(max(np.linalg.norm(G[4:, 4:, k], 2) for k in range(60)))
     assert_allclose(max(b.upper for b in on), max(b.upper for b in off), rtol=1e-3)
     assert_allclose(max(b.lower for b in on), max(b.lower for b in off), rtol=1e-3)
+
+
+def test_pass_one_keeps_the_better_side_for_skipped_frequencies():
+    """A frequency that pass 1 skips keeps the smaller of what the solved frequencies
+    before and after it certify, every third frequency or more often is solved, and every
+    value is certified."""
+    import smartbeam.robust.mu_response as mr
+    from smartbeam.robust.mu import recertify
+    from smartbeam.systems.blocks import as_structure
+    from smartbeam.systems.freqresp import freqresp
+
+    s = as_structure(BLOCKS)
+    G = freqresp(_rp_like_system(1), np.logspace(-1, 1, 40))
+    res = [None] * G.shape[2]
+    mr._cheap_pass(G, s, res, 1e300, 1e-3, 2, np.inf)
+    solved = [k for k, b in enumerate(res) if not b.method.endswith("nearby frequency)")]
+    assert max(np.diff(solved)) <= mr._MAX_STALE + 1
+    skipped = [k for k in range(len(res)) if k not in solved]
+    assert skipped
+    for j in skipped:
+        before = max(k for k in solved if k < j)
+        after = [k for k in solved if k > j]
+        sides = [recertify(G[:, :, j], s, res[before])]
+        if after:
+            sides.append(recertify(G[:, :, j], s, res[after[0]]))
+        best = min(b.upper for b in sides if b is not None)
+        assert res[j].upper <= best * (1 + 1e-9)
+        assert res[j].scalings.residual(G[:, :, j], res[j].upper) <= 1e-9 * res[j].sigma_max**2

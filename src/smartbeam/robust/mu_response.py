@@ -151,10 +151,10 @@ def _cheap_pass(G, s, res, skip: float, rtol: float, cheap_newton: int, deadline
     """Pass 1 of :func:`sweep_matrices`, in place on ``res``: each unsettled frequency keeps
     the previous solved frequency's scalings if they certify at most ``skip`` (a lower bound
     on the peak: it cannot set it) and at most :data:`_MAX_STALE` frequencies in a row do
-    so, else gets ``cheap_newton`` warm-started Newton steps. The scalings are tried on
-    those next frequencies at once (stacked; the run ends at the first that needs a
-    solve)."""
-    K, prev, k, last = G.shape[2], None, 0, 0
+    so, else gets ``cheap_newton`` warm-started Newton steps; the next solved frequency's
+    scalings are then tried on those it skipped as well. The scalings are tried on several
+    frequencies at once (stacked; a run ends at the first that needs a solve)."""
+    K, prev, k, last, stale = G.shape[2], None, 0, 0, []
     smax = svd(np.moveaxis(G, -1, 0), compute_uv=False)[:, 0] if skip > 0 else None
     while k < K:
         if time.monotonic() > deadline:
@@ -171,6 +171,7 @@ def _cheap_pass(G, s, res, skip: float, rtol: float, cheap_newton: int, deadline
             passed = len(idx) if np.all(ups <= skip) else int(np.argmin(ups <= skip))
             for i in range(passed):
                 res[idx[i]] = make(i)   # below a lower bound on the peak: cannot set it
+            stale += idx[:passed]
             k += passed
             if passed == len(idx):
                 continue
@@ -178,13 +179,26 @@ def _cheap_pass(G, s, res, skip: float, rtol: float, cheap_newton: int, deadline
             res[k] = solve(G[:, :, k], s, lower=False, warm_start=prev, rtol=rtol,
                            full=False, max_newton=cheap_newton, max_time=1.0)
         prev, last = res[k], k + 1
+        if stale:                   # the new scalings, from the other side, may do better
+            _lower_with(G, s, res, stale, prev, smax)
+            stale = []
         k += 1
+
+
+def _lower_with(G, s, res, idx: list, bounds, smax) -> None:
+    """Replace ``res[i]`` for i in ``idx`` by what the scalings of ``bounds`` certify
+    there, where that is smaller."""
+    ups, make = recertify_many(G[:, :, idx], s, bounds, smax[idx])
+    for i, j in enumerate(idx):
+        if ups[i] < res[j].upper:
+            res[j] = make(i)
 
 
 #: at most this many frequencies in a row keep the previous solved frequency's scalings in
 #: pass 1: stale scalings certify loose values (measured on the study's H2 robust-performance
 #: curve with no limit: 1.74x the values of a solve at every frequency at the median, 10x at
-#: most; with 3: 1.02x and 2.7x)
+#: most; with 3: 1.02x and 2.7x; with the next solved frequency's scalings tried too: 1.006x
+#: and 1.79x)
 _MAX_STALE = 3
 
 
