@@ -71,10 +71,13 @@ BLOCKS = [sb.RealRepeated(1), sb.RealRepeated(1), sb.RealRepeated(2), sb.Complex
 
 @pytest.mark.parametrize("seed", range(3))
 def test_stacked_recertification_equals_one_matrix_at_a_time(seed):
-    """recertify_many (one stacked eigenvalue problem) gives recertify's bound on every
-    matrix (inf where recertify gives None), and each bound's certificate holds."""
+    """recertify_many (one stacked Hermitian eigenvalue problem) gives, on every matrix, the
+    bound of the one-matrix certificate (the generalized eigenvalue problem of solve's
+    _certify with the same scalings; inf where that certifies nothing below sigma_max), and
+    recertify agrees; each bound's certificate holds."""
     from smartbeam.robust._mu_recertify import recertify_many
-    from smartbeam.robust.mu import CERT_TOL, recertify, solve
+    from smartbeam.robust._square import square_form
+    from smartbeam.robust.mu import CERT_TOL, _certify, _scalings_from_state, recertify, solve
     from smartbeam.systems.blocks import as_structure
     from smartbeam.systems.freqresp import freqresp
 
@@ -83,13 +86,17 @@ def test_stacked_recertification_equals_one_matrix_at_a_time(seed):
     ref = solve(G[:, :, 12], s, lower=False, full=False, max_newton=3)
     ups, make = recertify_many(G, s, ref)
     for k in range(G.shape[2]):
-        one = recertify(G[:, :, k], s, ref)
-        if one is None:
-            assert ups[k] == np.inf
+        M = G[:, :, k]
+        smax = np.linalg.norm(M, 2)
+        cert = _certify(M, _scalings_from_state(square_form(s), ref._state[0], smax), smax)
+        one = recertify(M, s, ref)
+        if cert is None or cert[0] >= smax:
+            assert ups[k] == np.inf and one is None
             continue
-        assert_allclose(ups[k], one.upper, rtol=1e-10)
+        assert_allclose(ups[k], cert[0], rtol=1e-10)
+        assert_allclose(one.upper, cert[0], rtol=1e-10)
         b = make(k)
-        assert b.scalings.residual(G[:, :, k], b.upper) <= CERT_TOL * b.sigma_max**2
+        assert b.scalings.residual(M, b.upper) <= CERT_TOL * b.sigma_max**2
     assert np.isfinite(ups).sum() >= 5          # the test is not vacuous
 
 

@@ -43,7 +43,8 @@ class Barrier:
             return np.inf, None
         shift = EPS / par.N * float(par.a @ x[:par.pD])
         if par.full:
-            S, logdet_d, Ld = self._s_entries(x, s, shift)
+            S, logdet_d, Ld = (self._s_dense(z) if use_dense(par)
+                               else self._s_entries(x, s, shift))
         else:
             S, logdet_d, Ld = self._s_diag(x, s, shift)
         if S is None:
@@ -65,14 +66,16 @@ class Barrier:
         S.flat[::len(d) + 1] += s * self.dk + self.b * d
         return S, float(np.sum(np.log(e))), e
 
+    def _s_dense(self, z):
+        """S and the shifted D's factor from the stacked basis (small problems)."""
+        S, Dsh = self.dense().matrices(z)
+        try:
+            Ld = np.linalg.cholesky(Dsh)
+        except np.linalg.LinAlgError:
+            return None, 0.0, None
+        return S, 2.0 * float(np.sum(np.log(np.diag(Ld).real))), Ld
+
     def _s_entries(self, x, s, shift):
-        if use_dense(self.par):
-            S, Dsh = self.dense().matrices(np.append(x, s))
-            try:
-                Ld = np.linalg.cholesky(Dsh)
-            except np.linalg.LinAlgError:
-                return None, 0.0, None
-            return S, 2.0 * float(np.sum(np.log(np.diag(Ld).real))), Ld
         D, G = self.par.mats(x)
         GM = G @ self.M
         S = s * self.Dk + self.b * D - self.Mh @ D @ self.M - 1j * (GM - GM.conj().T)

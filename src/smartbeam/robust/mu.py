@@ -407,15 +407,7 @@ def recertify(M, s: Structure, bounds: MuBounds) -> MuBounds | None:
         Upper bound certified by the scalings of ``bounds`` (``lower`` is 0, no
         perturbation); None if they certify nothing below sigma_max(M).
     """
-    st = bounds._state[0]
-    M = s.check_matrix(M)
-    smax = norm2(M)
-    if st is None or smax == 0.0:
-        return None
-    sq = square_form(s)
-    sc = _scalings_from_state(sq, st, smax)
-    cert = _certify(M, sc, smax)
-    if cert is None or cert[0] >= smax:
-        return None
-    return MuBounds(float(cert[0]), 0.0, None, sc, s, smax, cert[1],
-                    "D-G scaling (from a nearby frequency)", (st, None))
+    from ._mu_recertify import recertify_many  # that module builds on this one
+
+    ups, make = recertify_many(s.check_matrix(M)[:, :, None], s, bounds)
+    return make(0) if np.isfinite(ups[0]) else None

@@ -142,8 +142,8 @@ def full_block_floor(G, s) -> float:
     best = 0.0
     for b, rs, cs in zip(s.blocks, s.row_slices, s.col_slices, strict=True):
         if isinstance(b, ComplexFull) and G.shape[2]:
-            sub = np.moveaxis(G[cs, rs, :], -1, 0)
-            best = max(best, float(svd(sub, compute_uv=False)[:, 0].max()))
+            best = max(best, float(svd(np.moveaxis(G[cs, rs, :], -1, 0),
+                                       compute_uv=False)[:, 0].max()))
     return best
 
 
@@ -168,7 +168,8 @@ def _cheap_pass(G, s, res, skip: float, rtol: float, cheap_newton: int, deadline
                     break
                 idx.append(j)
             ups, make = recertify_many(G[:, :, idx], s, prev, smax[idx])
-            passed = len(idx) if np.all(ups <= skip) else int(np.argmin(ups <= skip))
+            below = ups <= skip
+            passed = len(idx) if below.all() else int(np.argmin(below))   # first False
             for i in range(passed):
                 res[idx[i]] = make(i)   # below a lower bound on the peak: cannot set it
             stale += idx[:passed]
@@ -176,13 +177,19 @@ def _cheap_pass(G, s, res, skip: float, rtol: float, cheap_newton: int, deadline
             if passed == len(idx):
                 continue
         if res[k] is None:
-            res[k] = solve(G[:, :, k], s, lower=False, warm_start=prev, rtol=rtol,
-                           full=False, max_newton=cheap_newton, max_time=1.0)
+            res[k] = cheap_bound(G[:, :, k], s, prev, rtol, cheap_newton)
         prev, last = res[k], k + 1
         if stale:                   # the new scalings, from the other side, may do better
             _lower_with(G, s, res, stale, prev, smax)
             stale = []
         k += 1
+
+
+def cheap_bound(M, s, warm, rtol: float, newton: int = 2) -> MuBounds:
+    """Pass 1's certified upper bound of one matrix: ``newton`` Newton steps of the diagonal
+    D-G optimization from ``warm`` (the previous frequency's result, or None)."""
+    return solve(M, s, lower=False, warm_start=warm, rtol=rtol, full=False,
+                 max_newton=newton, max_time=1.0)
 
 
 def _lower_with(G, s, res, idx: list, bounds, smax) -> None:

@@ -46,7 +46,7 @@ from ._polish import polish
 from ._svd import svd
 from .guarantee import GRID_ONLY, Guarantee, grid_only, whole_axis
 from .mu import solve
-from .mu_response import auto_grid
+from .mu_response import auto_grid, cheap_bound
 from .mu_sweep import sweep_response, sweep_system
 
 __all__ = ["RobustPerformance", "robust_performance"]
@@ -214,8 +214,7 @@ def _polished_band(sysw, blocks, sw, sel, rtol: float, nominal_peak: float) -> n
     for x in sorted(ups):
         if ups[x] <= nominal_peak:
             continue                  # mu there is at most the band's peak
-        prev = solve(freqresp(sysw, [x])[..., 0], blocks, lower=False, warm_start=prev,
-                     rtol=rtol, full=False, max_newton=2, max_time=1.0)
+        prev = cheap_bound(freqresp(sysw, [x])[..., 0], blocks, prev, rtol)
         ups[x] = min(ups[x], prev.upper)
     top = max(ups, key=ups.get)       # a lower bound there is a floor for the band's peak
     low = solve(freqresp(sysw, [top])[..., 0], blocks, upper=False, lower_budget=2,
