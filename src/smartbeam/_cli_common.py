@@ -8,6 +8,8 @@ smartbeam.sweep.cli``) both build their parser from :class:`Parser` and run it w
 from __future__ import annotations
 
 import argparse
+import os
+import signal
 import sys
 import warnings
 
@@ -46,8 +48,17 @@ def run(parser: argparse.ArgumentParser, argv=None) -> int:
         sys.stderr.write(f"smartbeam: error: {type(e).__name__}: {e}\n")
         return 1
     except KeyboardInterrupt:
+        # the command has cleaned up (no partial output); an interrupt that lands during the
+        # interpreter's shutdown (worker pools joining) must not turn exit code 130 into a
+        # death by SIGINT: from here on, Ctrl-C exits at once with 130
+        signal.signal(signal.SIGINT, _exit_interrupted)
         sys.stderr.write("smartbeam: interrupted\n")
         return 130
+
+
+def _exit_interrupted(signum, frame):
+    sys.stderr.flush()
+    os._exit(130)
 
 
 def _one_line_warning(message, category, filename, lineno, file=None, line=None):
