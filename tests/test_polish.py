@@ -56,4 +56,21 @@ def test_polish_stops_at_the_floor(loose_sweep):
         tight.values()) * (1 + 2e-4)
     low = dict(ups)
     c = polish(sys, blocks, low, rtol=1e-3, floor=10 * max(ups.values()))
-    assert c == {"diag": 0, "full": 0, "recertified": 0} and low == ups
+    assert c == {"diag": 0, "full": 0, "recertified": 0, "newton": 0} and low == ups
+
+
+def test_seeded_polish_resumes_the_sweeps_solves(loose_sweep):
+    """Seeds (the sweep's own diagonal solves at some frequencies, as its golden searches
+    leave them) are resumed instead of re-solved from a neighbour: fewer Newton steps, and
+    the polished values are as tight (every value certified: never below the tight bound)."""
+    sys, blocks, ups, tight = loose_sweep
+    G = freqresp(sys, np.array(sorted(ups)))
+    seeds = {x: solve(G[:, :, k], blocks, lower=False, full=False, rtol=1e-3, max_newton=60)
+             for k, x in enumerate(sorted(ups))}
+    start = {x: min(ups[x], b.upper) for x, b in seeds.items()}
+    plain, seeded = dict(start), dict(start)
+    c0 = polish(sys, blocks, plain, rtol=1e-3)
+    c1 = polish(sys, blocks, seeded, rtol=1e-3, seeds=seeds)
+    assert c1["newton"] < c0["newton"]
+    assert max(seeded.values()) <= max(plain.values()) * (1 + 2e-4)
+    assert all(seeded[x] >= tight[x] * (1 - 1e-9) and seeded[x] <= start[x] for x in ups)

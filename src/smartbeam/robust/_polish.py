@@ -7,8 +7,9 @@ lowers it, cheapest way first:
 
 1. the scalings of the nearest already solved frequencies, re-certified at ``x`` (one
    generalized eigenvalue problem each);
-2. a diagonal D-G solve (warm-started from the last one at ``x``), stopped as soon as it is
-   below the runner-up (the value that would then be the largest);
+2. a diagonal D-G solve (warm-started from the last one at ``x``: the sweep's own solve
+   there, ``seeds``, if it made one), stopped as soon as it is below the runner-up (the
+   value that would then be the largest);
 3. a solve with full Hermitian scalings on repeated blocks (tighter for real repeated
    blocks), stopped likewise.
 
@@ -80,20 +81,25 @@ class _Polisher:
     """The state of one :func:`polish`: the values ``ups``, the solved points, the counts,
     the goal (floor x (1 + rtol)) and the safety-net deadline."""
 
-    def __init__(self, s, blocks, ups: dict, rtol: float, floor: float, max_time: float):
+    def __init__(self, s, blocks, ups: dict, rtol: float, floor: float, max_time: float,
+                 seeds: dict):
         self.s, self.blocks, self.structure = s, blocks, as_structure(blocks)
+        self.seeds = seeds
         self.ups, self.rtol, self.floor = ups, rtol, floor
         self.goal = floor * (1 + rtol)
         self.t_end = time.monotonic() + max_time
         self.solved: dict[float, _Point] = {}
-        self.count = {"diag": 0, "full": 0, "recertified": 0}
+        self.count = {"diag": 0, "full": 0, "recertified": 0, "newton": 0}
 
     def _g(self, x: float):
         return freqresp(self.s, [x])[..., 0]
 
     def _solve(self, g, target: float, full: bool, warm):
-        return mu_solve(g, self.blocks, rtol=self.rtol, lower=False, target=target,
-                        full=full, warm_start=warm)
+        b = mu_solve(g, self.blocks, rtol=self.rtol, lower=False, target=target,
+                     full=full, warm_start=warm)
+        state = b._state[0]
+        self.count["newton"] += 0 if state is None else state.newton
+        return b
 
     def chain(self, max_diag: int) -> None:
         """Stage 1: the frequencies above the goal in ascending order, each either
@@ -112,7 +118,7 @@ class _Polisher:
                     if b.upper <= self.goal:
                         continue
             count["diag"] += 1
-            b = self._solve(g, self.goal, False, last)
+            b = self._solve(g, self.goal, False, self.seeds.get(x, last))
             self.solved[x] = _Point(b, 1, b.upper > self.goal * (1 + 1e-9))
             ups[x] = min(ups[x], b.upper)
             last = b
@@ -169,7 +175,8 @@ class _Polisher:
 
 
 def polish(s, blocks, ups: dict, rtol: float, floor: float = 0.0, *, max_diag: int = 150,
-           max_full: int = 13, max_time: float = 120.0, chain: bool = True) -> dict:
+           max_full: int = 13, max_time: float = 120.0, chain: bool = True,
+           seeds: dict | None = None) -> dict:
     """Lower the largest values of ``ups`` (``{omega: certified upper bound}``) in place.
 
     ``chain``: first visit every frequency above the goal in ascending order (cheap when
@@ -177,9 +184,14 @@ def polish(s, blocks, ups: dict, rtol: float, floor: float = 0.0, *, max_diag: i
     robust stability); else best first only (a smooth curve with few large values). The
     peak is polished to a tenth of the sweep's ``rtol``.
 
-    Returns the counts ``{"diag": ..., "full": ..., "recertified": ...}`` of work done.
+    ``seeds``: ``{omega: MuBounds}`` of diagonal solves the sweep already made (its golden
+    searches), the warm starts of the solves at those frequencies (a resumed solve, not a
+    new one from a neighbour's scalings).
+
+    Returns the counts ``{"diag": ..., "full": ..., "recertified": ..., "newton": ...}`` of
+    work done (solves, re-certifications, Newton steps).
     """
-    p = _Polisher(s, blocks, ups, 0.1 * rtol, floor, max_time)
+    p = _Polisher(s, blocks, ups, 0.1 * rtol, floor, max_time, seeds or {})
     if chain:
         p.chain(max_diag)
     p.best_first(max_diag, max_full)

@@ -112,6 +112,7 @@ class _Sweeper:
         self.lower_warm = r.peak_bounds
         self.candidates: list[_Candidate] = []
         self.refined_u = (0.0, np.nan)
+        self.diag: dict[float, MuBounds] = {}   # at_upper's solves: the polish resumes them
 
     def _g(self, x):
         return freqresp(self.s, [x])[..., 0]
@@ -154,7 +155,9 @@ class _Sweeper:
                      warm_start=self.upper_warm, max_newton=60, target=self.floor)
         if b.upper <= self.upper_warm.upper:   # chain warm starts only through good values
             self.upper_warm = b
-        self.ups[float(x)] = min(self.ups.get(float(x), np.inf), b.upper)
+        if b.upper < self.ups.get(float(x), np.inf):
+            self.ups[float(x)] = b.upper
+            self.diag[float(x)] = b
         return b.upper, b
 
     def at_lower(self, x, polish=False):
@@ -226,7 +229,7 @@ class _Sweeper:
         ups, pts = self.ups, self.pts
         if not ups:
             return
-        polish_upper(self.s, self.blocks, ups, self.rtol, floor=self.floor)
+        polish_upper(self.s, self.blocks, ups, self.rtol, floor=self.floor, seeds=self.diag)
         self.refined_u = max(((u, x) for x, u in ups.items()), default=(0.0, np.nan))
         for x, (u, lo_x) in list(pts.items()):
             pts[x] = (min(u, ups.get(x, u)), lo_x)
