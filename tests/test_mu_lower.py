@@ -155,6 +155,26 @@ def test_cold_mussv_skips_the_multistart_once_the_gap_is_closed(monkeypatch):
     assert calls
 
 
+def test_warm_mussv_is_staged_too(monkeypatch):
+    """A warm-started call with both bounds (a sweep's refinement: the previous frequency's
+    upper-bound result, no perturbation) is staged as a cold one: on a rank-one matrix the
+    power iteration closes the gap and no SLSQP run (polish or multistart) follows; the
+    bounds are those of the cold call."""
+    import smartbeam.robust._mu_lower as ml
+
+    calls = []
+    real = ml.local_search
+    monkeypatch.setattr(ml, "local_search", lambda *a, **k: calls.append(1) or real(*a, **k))
+    M = _rank_one(3, 6)
+    warm = sb.mussv(M * (1 + 1e-3), MIXED, lower=False, rtol=1e-3)
+    b = sb.mussv(M, MIXED, rtol=1e-3, warm_start=warm)
+    assert calls == []
+    assert b.upper <= b.lower * (1 + 1e-3) * (1 + 1e-9)
+    assert verify_perturbation(M, b.perturbation)
+    cold = sb.mussv(M, MIXED, rtol=1e-3)
+    assert abs(b.upper - cold.upper) <= 1e-3 * cold.upper
+
+
 @pytest.mark.parametrize("seed", range(6))
 def test_cold_mussv_bounds_match_the_separate_searches(seed):
     """The staged search (power iteration, upper bound, then the rest with the upper bound

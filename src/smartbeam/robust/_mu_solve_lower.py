@@ -1,6 +1,6 @@
 """The lower-bound stage of :func:`smartbeam.robust.mu.solve`: closed forms for one block,
 the exact small real search, else the power iteration and constrained search (in two stages
-for cold calls, so that the upper bound can end the search), each result verified."""
+when the upper bound is computed too, so that it can end the search), each result verified."""
 
 from __future__ import annotations
 

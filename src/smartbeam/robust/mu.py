@@ -310,9 +310,9 @@ def solve(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     if ell is not None and wdelta is None:
         wdelta = ell._state[1]          # the singular vectors' perturbation starts the search
     if lower:
-        # cold, both bounds: the power iteration, then the upper bound, then the rest of the
-        # search only if the gap is still open (it stops once within rtol of the upper bound)
-        staged = upper and warm_start is None and wdelta is None and not centered
+        # both bounds: the power iteration, then the upper bound, then the rest of the search
+        # only if the gap is still open (it stops once within rtol of the upper bound)
+        staged = upper and not centered
         lo, delta, small, rest = lower_stage(M, Mn, s, smax, wdelta, seed, max_time,
                                              lower_budget, lower_polish, staged)
     if upper:
