@@ -194,3 +194,31 @@ def test_cold_mussv_bounds_match_the_separate_searches(seed):
         assert verify_perturbation(M, both.perturbation)
         s = sb.systems.blocks.as_structure(MIXED)
         assert_allclose(1.0 / s.delta_norm(both.perturbation), both.lower, rtol=1e-12)
+
+
+def test_golden_steps_run_the_power_iteration_without_random_starts(monkeypatch):
+    """A warm-started lower bound without the polish (a golden-section step along frequency)
+    runs the power iteration from the warm start and the principal singular pair only; the
+    random start is added only when those find no verified perturbation, and calls with the
+    polish keep it."""
+    import smartbeam.robust._mu_lower as ml
+
+    s = sb.systems.blocks.as_structure(MIXED)
+    rng = np.random.default_rng(5)
+    M = rng.standard_normal((6, 6)) + 1j * rng.standard_normal((6, 6))
+    warm = sb.mussv(M, MIXED, upper=False).perturbation
+    M2 = M + 1e-3 * rng.standard_normal((6, 6))
+    seen = []
+    real = ml.power_search
+    monkeypatch.setattr(ml, "power_search",
+                        lambda *a, **k: seen.append(k["n_starts"]) or real(*a, **k))
+    lo, d = ml.lower_bound(M2, s, warm=warm, polish=False)
+    assert seen == [1] and d is not None and verify_perturbation(M2, d)
+    seen.clear()
+    ml.lower_bound(M2, s, warm=warm, polish=True)
+    assert seen == [2]
+    seen.clear()
+    monkeypatch.setattr(ml, "power_search", lambda *a, **k: seen.append(k["n_starts"]) or (
+        (0.0, None, []) if k["n_starts"] == 1 else real(*a, **k)))
+    lo2, d2 = ml.lower_bound(M2, s, warm=warm, polish=False)
+    assert seen == [1, 2] and d2 is not None

@@ -299,9 +299,7 @@ def lower_bound(M: np.ndarray, s: Structure, *, warm: np.ndarray | None = None,
     deadline = time.monotonic() + max_time
     p_best, p_delta = (0.0, None) if start is None else start
     if start is None and power and s.has_complex:
-        p_best, p_delta, _ = power_search(
-            M, s, warm=warm, seed=seed, n_starts=2 if warm is not None else 4,
-            max_time=min(1.0, 0.25 * max_time))
+        p_best, p_delta = _power(M, s, warm, seed, polish, min(1.0, 0.25 * max_time))
     if power_only:
         return p_best, p_delta
     prob = Problem(M, s)
@@ -319,6 +317,21 @@ def lower_bound(M: np.ndarray, s: Structure, *, warm: np.ndarray | None = None,
     best, best_delta = _multistart(prob, warm, n_random, maxiter, deadline, seed, target,
                                    patience, max_starts)
     return (best, best_delta) if best >= p_best else (p_best, p_delta)
+
+
+def _power(M, s: Structure, warm, seed: int, polish: bool, max_time: float):
+    """(lower, delta) of the power iteration: from ``warm``, the principal singular pair
+    and a random start; four starts without ``warm``. Without ``polish`` (the steps of a
+    golden-section search along frequency, which polish their final point with every
+    start) no random start, unless the others find no verified point."""
+    if warm is not None and not polish:
+        best, delta, _ = power_search(M, s, warm=warm, seed=seed, n_starts=1,
+                                      max_time=max_time)
+        if delta is not None:
+            return best, delta
+    best, delta, _ = power_search(M, s, warm=warm, seed=seed,
+                                  n_starts=2 if warm is not None else 4, max_time=max_time)
+    return best, delta
 
 
 def _multistart(prob: Problem, warm, n_random, maxiter, deadline, seed, target, patience,
