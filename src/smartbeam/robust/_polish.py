@@ -52,19 +52,20 @@ class _Point(NamedTuple):
 
 
 def _recertified(g, structure, x: float, solved: dict, need: float):
-    """The smallest value that the scalings of the nearest solved frequencies (the two
-    nearest full-scaling ones first, then the two nearest) certify at ``x``, inf if none;
-    stops at the first at or below ``need``."""
-    best = np.inf
+    """(value, frequency): the smallest value that the scalings of the nearest solved
+    frequencies (the two nearest full-scaling ones first, then the two nearest) certify at
+    ``x`` and whose scalings they are; (inf, None) if none. Stops at the first at or below
+    ``need``."""
+    best, src = np.inf, None
     near = sorted((y for y in solved if y != x), key=lambda y: _distance(x, y))
     full = [y for y in near if solved[y].stage == 2][:2]      # the tighter scalings first
     for y in full + [y for y in near[:2] if y not in full]:
         b = recertify(g, structure, solved[y].bounds)
-        if b is not None:
-            best = min(best, b.upper)
+        if b is not None and b.upper < best:
+            best, src = b.upper, y
             if best <= need:
                 break
-    return best
+    return best, src
 
 
 def _start(x: float, pt, solved: dict):
@@ -129,6 +130,7 @@ class _Polisher:
         it is within the goal, a converged full bound, or the counts are spent."""
         ups, solved, count = self.ups, self.solved, self.count
         tried: dict = {}    # frequency -> number of solved points when its scalings were tried
+        lent: dict = {}     # frequency -> the full-scaling neighbour whose scalings certified it
         while time.monotonic() < self.t_end:
             top = heapq.nlargest(2, ups, key=ups.get)
             x = top[0]
@@ -141,10 +143,12 @@ class _Polisher:
             g = self._g(x)
             if tried.get(x) != len(solved):
                 tried[x] = len(solved)
-                v = _recertified(g, self.structure, x, solved, runner)
+                v, src = _recertified(g, self.structure, x, solved, runner)
                 if v < ups[x]:
                     ups[x] = v
                     count["recertified"] += 1
+                    if solved[src].stage == 2:
+                        lent[x] = src
                     if v <= runner:
                         continue
             stage = 1 if pt is None or (pt.stage == 1 and not pt.converged) else 2
@@ -153,7 +157,10 @@ class _Polisher:
             if stage == 2 and count["full"] >= max_full:
                 return
             count["diag" if stage == 1 else "full"] += 1
-            b = self._solve(g, runner, stage == 2, _start(x, pt, solved))
+            warm = _start(x, pt, solved)
+            if stage == 2 and (pt is None or pt.stage == 1) and x in lent:
+                warm = solved[lent[x]].bounds     # a neighbour's full scalings: closer
+            b = self._solve(g, runner, stage == 2, warm)
             converged = b.upper > runner * (1 + 1e-9)
             if pt is not None and b.upper > pt.bounds.upper:     # keep the better state
                 b = pt.bounds
