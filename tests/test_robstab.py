@@ -196,6 +196,13 @@ def test_sampling_agrees_with_robstab_on_the_paper_beam():
         s2 = sb.sample_robustness(up, K, n=100, seed=4, margin=given)
         assert s2.margin_violations == int(np.sum(~s1.stable & (np.abs(s1.deltas).max(
             axis=1) < m.margin[0])))
+    # stability only (the closed-loop eigenvalues, no frequency-response factorization):
+    # the same poles, the same verdicts; performance NaN where stable, inf where not
+    s3 = sb.sample_robustness(up, K, n=100, seed=4, performance=False)
+    np.testing.assert_allclose(s3.max_real, s1.max_real, rtol=1e-9, atol=1e-9)
+    assert s3.stable.tolist() == s1.stable.tolist()
+    assert np.isnan(s3.performance[s3.stable]).all() and np.isinf(
+        s3.performance[~s3.stable]).all()
     with pytest.raises(ConfigError, match="margin"):
         sb.sample_robustness(up, K, n=16, margin=-1.0)
     with pytest.raises(ConfigError, match="nothing to sample"):

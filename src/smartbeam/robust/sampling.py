@@ -19,6 +19,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.linalg as sla
 
 from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, num
@@ -167,6 +168,15 @@ def _performance(P, K, sensitivity: bool):
     return sys, ev, ev.poles
 
 
+def _poles(A):
+    """Eigenvalues of ``A`` as :class:`~smartbeam.systems.freqresp.Evaluator` computes its
+    poles (of the balanced matrix), without the eigenvectors."""
+    if A.shape[0] == 0:
+        return np.zeros(0, complex)
+    return sla.eigvals(sla.matrix_balance(A, permute=True, scale=True)[0],
+                       check_finite=False)
+
+
 @with_blas_threads
 def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000,
                       seed: int = 0, *, box: float = 1.0, margin=None, weight=None,
@@ -242,12 +252,19 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
             raise ConvergenceError(f"sample_robustness: {max_time} s spent after {i} of {n} "
                                    "samples; raise max_time or lower n", iterations=i,
                                    elapsed=time.monotonic() - t0)
-        sys, ev, poles = _performance(up.rebuild(dict(zip(names, d.tolist(), strict=True))), K,
-                                  weight is not None)
+        Pi = up.rebuild(dict(zip(names, d.tolist(), strict=True)))
+        if not performance:         # the closed-loop poles only
+            A = lft_arrays(Pi, K).A
+            poles = _poles(A)
+            maxre[i] = poles.real.max() if poles.size else -np.inf
+            stable[i] = maxre[i] < -stability_tol(A)
+            perf[i] = np.nan if stable[i] else np.inf
+            continue
+        sys, ev, poles = _performance(Pi, K, weight is not None)
         maxre[i] = poles.real.max() if poles.size else -np.inf
         stable[i] = maxre[i] < -stability_tol(sys[0])
-        if not stable[i] or not performance:
-            perf[i] = np.nan if stable[i] else np.inf
+        if not stable[i]:
+            perf[i] = np.inf
             continue
         w = np.union1d(grid, np.abs(poles.imag[poles.imag > 0]))
         G = ev(w, ev.default_refine())
