@@ -133,6 +133,17 @@ def test_mu_worker_module_imports_no_plotting_library():
     assert flags.split() == ["False", "False"]
 
 
+def test_run_command_imports_no_validation_or_spatial_library():
+    """What the ``smartbeam run`` process imports before its study runs (the paper's study,
+    no file; its imports delay the mu analyses): no pydantic (only a study file needs
+    validating) and no scipy.spatial (the H-infinity norm's pairing test imports it when it
+    runs; the mu workers get it with scipy.optimize anyway)."""
+    (flags,) = _run("import sys\n"
+                    "import smartbeam.cli, smartbeam.study.run, smartbeam.report.write\n"
+                    "print('pydantic' in sys.modules, 'scipy.spatial' in sys.modules)")
+    assert flags.split() == ["False", "False"]
+
+
 def test_the_study_hands_out_its_analyses_before_importing_them():
     """The caller of a study imports the mu-analysis modules only after the workers have
     their tasks (the import would delay them); the workers have them preloaded."""

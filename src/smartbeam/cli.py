@@ -98,7 +98,6 @@ class _Progress:
 def _cmd_run(args) -> int:
     start_pool_server()
     from ._outdir import atomic_outdir, check_outdir
-    from .io.study_config import load_study
     from .report.write import parse_formats, write_outputs
     from .study.error_texts import error_texts
     from .study.run import run_study
@@ -110,7 +109,12 @@ def _cmd_run(args) -> int:
         raise ConfigError("--format", e.value, e.reason) from None
     if args.outdir is not None:
         check_outdir(args.outdir, args.force)          # fail before the work, not after
-    study = paper_study() if args.study is None else load_study(args.study)
+    if args.study is None:
+        study = paper_study()
+    else:                      # pydantic, only to validate a study file
+        from .io.study_config import load_study
+
+        study = load_study(args.study)
     bar = _Progress(args.quiet)
     try:
         with atomic_outdir(args.outdir, force=args.force) as out:

@@ -33,6 +33,7 @@ from ..beam.spec import (
     check_number,
 )
 from ..errors import ConfigError
+from .tables import beam_to_dict
 from .toml import dumps
 
 __all__ = ["BeamFile", "beam_from_dict", "load_beam", "read_toml", "beam_to_dict",
@@ -198,26 +199,6 @@ def _damping(t: DampingTable):
 def load_beam(path) -> SmartBeam:
     """Read and validate a beam configuration file."""
     return beam_from_dict(read_toml(path))
-
-
-def beam_to_dict(spec: SmartBeam) -> dict:
-    """The TOML tables of ``spec`` (inverse of :func:`beam_from_dict`)."""
-    beam = {k: getattr(spec, k) for k in ("length", "width", "thickness", "n_elements",
-                                          "theory", "boundary", "rotary_inertia",
-                                          "sensor_gain", "tip_mass", "tip_inertia")}
-    d = spec.damping
-    damping = ({"kind": "rayleigh", "ratios": list(d.ratios), "modes": list(d.modes)}
-               if isinstance(d, RayleighDamping) else {"kind": "modal",
-                                                       "ratios": list(d.ratios)})
-    if isinstance(d, RayleighDamping) and d.direct:
-        damping = {"kind": "rayleigh", "alpha": d.alpha, "beta": d.beta}
-    out = {"beam": beam, "material": dataclasses.asdict(spec.material)}
-    if spec.piezo is not None:
-        out["piezo"] = dataclasses.asdict(spec.piezo)
-    out["damping"] = damping
-    out["patches"] = [{k: v for k, v in dataclasses.asdict(p).items()
-                       if not (k == "d31" and v is None)} for p in spec.patches]
-    return out
 
 
 COMMENTS = {

@@ -29,10 +29,10 @@ from .config import (
     COMMENTS,
     BeamFile,
     beam_from_dict,
-    beam_to_dict,
     read_toml,
     validation_error,
 )
+from .tables import study_to_dict
 from .toml import dumps
 
 __all__ = ["study_from_dict", "load_study", "study_to_dict", "example_study_toml"]
@@ -154,26 +154,6 @@ def study_from_dict(data: dict) -> Study:
 def load_study(path) -> Study:
     """Read and validate a study file."""
     return study_from_dict(read_toml(path))
-
-
-def study_to_dict(study: Study) -> dict:
-    """The TOML tables of ``study`` (inverse of :func:`study_from_dict`)."""
-    out = beam_to_dict(study.beam)
-    patches = out.pop("patches")
-    for name in ("uncertainty", "weights", "h2", "hinf", "ks", "musyn", "dvf", "analysis"):
-        d = dataclasses.asdict(getattr(study, name))
-        if name == "uncertainty":
-            phys = d.pop("physical")
-            if not d["combine"]:
-                d.pop("combine")
-            if phys:
-                d["physical"] = {k: dict(v) if isinstance(v, tuple) else v for k, v in phys}
-        out[name] = {k: (list(v) if isinstance(v, tuple) else v) for k, v in d.items()
-                     if v is not None}
-    out["loads"] = {c.name: {"kind": c.kind, **{k: (list(v) if isinstance(v, tuple) else v)
-                                              for k, v in c.params}} for c in study.loads}
-    out["patches"] = patches
-    return out
 
 
 _STUDY_COMMENTS = {

@@ -13,7 +13,7 @@ from pathlib import Path
 from .._cores import usable_cores
 from ..errors import ConfigError
 from ..io.atomic import atomic_write
-from ..io.study_config import study_to_dict
+from ..io.tables import study_to_dict
 from ..io.toml import dumps
 from .export import write_json, write_mat, write_netcdf
 from .html import figure_png, render_html

@@ -47,7 +47,6 @@ import time
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.spatial import cKDTree
 
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError, ConvergenceError
@@ -147,6 +146,8 @@ def _hamiltonian(A, B, C, D, g) -> np.ndarray:
 def _unpaired(mu, idx) -> np.ndarray:
     """Mask over ``idx``: eigenvalues ``mu[idx]`` whose mirror image ``-conj(mu)`` has no
     other computed eigenvalue within half the distance to the axis, ``|Re mu| / 2``."""
+    from scipy.spatial import cKDTree  # here: scipy.spatial costs ~80 ms to import
+
     pts = np.column_stack([mu.real, mu.imag])
     d, j = cKDTree(pts).query(np.column_stack([-mu.real[idx], mu.imag[idx]]), k=2)
     d = np.where(j[:, 0] == idx, d[:, 1], d[:, 0])   # the nearest one other than mu itself
