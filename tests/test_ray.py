@@ -83,3 +83,19 @@ def test_time_bound(paper_loop):
     t = time.monotonic()
     ray_search(sys, sizes, max_time=0.05)
     assert time.monotonic() - t < 1.0
+
+
+def test_well_posedness_test_is_exact_with_its_shortcut(paper_loop):
+    """The closed loop skips the SVD of I - D Delta where |D| max|delta| <= 1/2 (then
+    sigma_min >= 1/2): the same matrices as the SVD path there, and still None where the
+    loop is not well posed (a mass factor 1 + p_M delta_M = 0: delta_M = -1/p_M)."""
+    up, sys, sizes = paper_loop
+    loop = _Loop(*sys, sizes)
+    assert loop.d_norm > 0
+    small = np.array([0.4, -0.2, 0.3]) * (0.5 / (loop.d_norm * 0.4))
+    dl = small[loop.rep]
+    E = np.eye(loop.n) - loop.D * dl[None, :]
+    assert np.linalg.svd(E, compute_uv=False)[-1] >= 0.5
+    np.testing.assert_array_equal(loop.closed(small),
+                                  loop.A + (loop.B * dl[None, :]) @ np.linalg.solve(E, loop.C))
+    assert loop.closed(np.array([-1.0 / 0.1, 0.0, 0.0])) is None       # p_M = 0.1

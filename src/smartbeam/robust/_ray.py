@@ -53,12 +53,15 @@ class _Loop:
         self.n = len(self.rep)
         self.evals = 0
         self.tol = 1e3 * np.finfo(float).eps * max(1.0, float(np.abs(self.A).max()))
+        self.d_norm = float(svd(self.D, compute_uv=False)[0]) if self.D.size else 0.0
 
     def closed(self, delta):
         """A(delta), or None if I - D Delta is (numerically) singular."""
         dl = np.asarray(delta, dtype=float)[self.rep]
         E = np.eye(self.n) - self.D * dl[None, :]
-        if svd(E, compute_uv=False)[-1] < _WELL_POSED:
+        # sigma_min(I - D Delta) >= 1 - |D| max|delta|: the SVD only where that can be small
+        if self.d_norm * float(np.abs(dl).max(initial=0.0)) > 0.5 and \
+                svd(E, compute_uv=False)[-1] < _WELL_POSED:
             return None
         return self.A + (self.B * dl[None, :]) @ np.linalg.solve(E, self.C)
 
