@@ -165,6 +165,17 @@ def test_frequency_figures_use_the_papers_line_styles_and_given_axes():
     assert [ln.get_linestyle() for ln in axes[0, 2].get_lines()] == ["-", "--"]  # Figure 20
 
 
+def test_frequency_figures_scale_to_the_positive_frequencies():
+    """A sweep's point at 0 rad/s (tiny values there, e.g. a band-pass weight's DC gain)
+    does not stretch the magnitude axis: log axes scale to the points at omega > 0."""
+    w = np.concatenate([[0.0], np.logspace(-2, 3, 50)])
+    nominal = np.concatenate([[1e-14], 0.01 + 0 * w[1:]])
+    fig = F.plot_performance(w, nominal, 0.1 + 0 * w, 0 * w)
+    assert fig.axes[0].get_ylim()[0] > 1e-4
+    fig = F.plot_mu(w, nominal, 0 * w, 1 + 0 * w)
+    assert fig.axes[0].get_ylim()[0] > 1e-4
+
+
 # ---- report ---------------------------------------------------------------------------------
 
 def test_report_has_summary_first_every_section_and_only_embedded_images(result):

@@ -88,6 +88,14 @@ def _log_ticks(ax):
             axis.set_minor_locator(NullLocator())
 
 
+def _log_omega(omega) -> np.ndarray:
+    """Frequencies for a log axis: omega <= 0 (a sweep's point at 0 rad/s) as NaN, so that
+    neither axis scales to that point's values (a nominal performance of ~1e-14 at DC would
+    otherwise stretch the magnitude axis over 14 empty decades)."""
+    w = np.asarray(omega, float)
+    return np.where(w > 0, w, np.nan)
+
+
 def _few_ticks(ax):
     from matplotlib.ticker import MaxNLocator
 
@@ -306,7 +314,7 @@ def plot_mu(omega, upper, lower, unstructured=None, *, ax=None, band=None,
     matplotlib.figure.Figure
     """
     fig, a = _one(ax)
-    w = np.asarray(omega, float)
+    w = _log_omega(omega)
     _band(a, band)
     if unstructured is not None:
         a.loglog(w, unstructured, color="k", linewidth=1.0, label=r"$\bar\sigma$ (unstructured)")
@@ -331,6 +339,7 @@ def plot_weighted_sensitivity(omega, S_max, inv_weight, *, ax=None, label="Hinf"
     """
     fig, a = _one(ax)
     _band(a, band)
+    omega = _log_omega(omega)
     a.loglog(omega, S_max, color=_COLORS.get(label, "#1f5fa8"), linewidth=1.1,
              label=rf"$\bar\sigma(S)$, {_LABELS.get(label, label)}")
     a.loglog(omega, inv_weight, color="k", linestyle="--", linewidth=1.0, label=r"$1/|w_p|$")
@@ -349,6 +358,7 @@ def plot_sensitivity(omega, S_max, T_max, *, S_min=None, T_min=None, ax=None, la
     matplotlib.figure.Figure
     """
     fig, a = _one(ax)
+    omega = _log_omega(omega)
     a.loglog(omega, S_max, color="#1f5fa8", linewidth=1.1, label=r"$\bar\sigma(S)$")
     a.loglog(omega, T_max, color="#c0392b", linestyle="--", linewidth=1.1,
              label=r"$\bar\sigma(T)$")
@@ -375,6 +385,7 @@ def plot_performance(omega, nominal, upper=None, lower=None, *, ax=None, band=No
     """
     fig, a = _one(ax)
     _band(a, band)
+    omega = _log_omega(omega)
     a.loglog(omega, nominal, color="k", linewidth=1.0, label="nominal performance")
     if upper is not None:
         a.loglog(omega, upper, color="#1f5fa8", linestyle="--", linewidth=1.2,
