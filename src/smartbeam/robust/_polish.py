@@ -11,7 +11,8 @@ lowers it, cheapest way first:
    there, ``seeds``, if it made one), stopped as soon as it is below the runner-up (the
    value that would then be the largest);
 3. a solve with full Hermitian scalings on repeated blocks (tighter for real repeated
-   blocks), stopped likewise.
+   blocks), stopped likewise at the central point of the barrier level that first gets
+   below the runner-up (its scalings then re-certify the nearby frequencies well).
 
 A solve that stopped at its target is *resumable*: when its frequency becomes the largest
 again (because the others were lowered below it) it is resumed with the new target. The
@@ -96,8 +97,12 @@ class _Polisher:
         return freqresp(self.s, [x])[..., 0]
 
     def _solve(self, g, target: float, full: bool, warm):
+        # a full solve returns the central point of the barrier level that first gets below
+        # the target: scalings deep inside the feasible set, which still certify a low value
+        # at the nearby frequencies they are re-certified on (the first point below the
+        # target, at the feasible set's edge, certified up to 0.06 % more 0.006 rad/s away)
         b = mu_solve(g, self.blocks, rtol=self.rtol, lower=False, target=target,
-                     full=full, warm_start=warm)
+                     full=full, warm_start=warm, centered=full)
         state = b._state[0]
         self.count["newton"] += 0 if state is None else state.newton
         return b
