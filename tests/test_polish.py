@@ -74,3 +74,35 @@ def test_seeded_polish_resumes_the_sweeps_solves(loose_sweep):
     assert c1["newton"] < c0["newton"]
     assert max(seeded.values()) <= max(plain.values()) * (1 + 2e-4)
     assert all(seeded[x] >= tight[x] * (1 - 1e-9) and seeded[x] <= start[x] for x in ups)
+
+
+def test_full_solves_are_centered(loose_sweep, monkeypatch):
+    """The polish's full-scaling solves ask for the central point of their target level
+    (scalings that re-certify neighbours well) and the diagonal ones do not; on a cluster
+    of close frequencies (a golden search's points) the polished values stay certified and
+    the peak is the tight one. (Lending a neighbour's full scalings as a warm start shows in
+    the stored study summary: the H2 margin's step in tests/data/README.md.)"""
+    import smartbeam.robust._polish as P
+
+    sys, blocks, ups, tight = loose_sweep
+    x0 = max(tight, key=tight.get)
+    xs = x0 * (1 + 1e-3 * np.linspace(-1, 1, 9))
+    G = freqresp(sys, xs)
+    cluster = {float(x): float(np.linalg.norm(G[:, :, k], 2)) for k, x in enumerate(xs)}
+    calls = []
+    real = P.mu_solve
+
+    def spy(g, b, **kw):
+        w = kw.get("warm_start")
+        calls.append((kw["full"], kw["centered"], w is not None and w._state[0].full))
+        return real(g, b, **kw)
+
+    monkeypatch.setattr(P, "mu_solve", spy)
+    out = dict(cluster)
+    counts = polish(sys, blocks, out, rtol=1e-3, chain=False)
+    assert counts["full"] >= 1
+    assert all(c == f for f, c, _ in calls)
+    exact = {x: solve(G[:, :, k], blocks, lower=False, rtol=1e-5).upper
+             for k, x in enumerate(cluster)}
+    assert all(out[x] >= exact[x] * (1 - 1e-9) for x in out)   # still certified bounds
+    assert max(out.values()) <= max(exact.values()) * (1 + 2e-4)
