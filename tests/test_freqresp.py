@@ -227,3 +227,19 @@ def test_cached_factorization_gives_the_same_numbers_and_sees_edits():
     edited = sb.freqresp((A, B, C, D), w)
     assert np.array_equal(edited, Evaluator(A, B, C, D)(np.array(w)))
     assert not np.array_equal(edited, first)
+
+
+def test_balanced_poles_are_the_evaluators_poles():
+    """balanced_poles (no eigenvectors, for stability tests) gives the poles the evaluator
+    computes, on a badly scaled state matrix."""
+    from smartbeam.systems.freqresp import Evaluator, balanced_poles
+
+    rng = np.random.default_rng(3)
+    T = np.diag(10.0 ** rng.uniform(-4, 4, 12))
+    A = T @ (rng.standard_normal((12, 12)) - 3 * np.eye(12)) @ np.linalg.inv(T)
+    B, C = rng.standard_normal((12, 2)), rng.standard_normal((2, 12))
+    ev = Evaluator(A, B, C, np.zeros((2, 2)))
+    key = lambda z: (round(z.real, 6), round(z.imag, 6))  # noqa: E731
+    np.testing.assert_allclose(sorted(balanced_poles(A), key=key), sorted(ev.poles, key=key),
+                               rtol=1e-10, atol=1e-10)
+    assert balanced_poles(np.zeros((0, 0))).size == 0

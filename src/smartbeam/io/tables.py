@@ -13,7 +13,7 @@ __all__ = ["beam_to_dict", "study_to_dict"]
 
 
 def beam_to_dict(spec: SmartBeam) -> dict:
-    """The TOML tables of ``spec`` (inverse of :func:`beam_from_dict`)."""
+    """The TOML tables of ``spec`` (inverse of :func:`smartbeam.io.config.beam_from_dict`)."""
     beam = {k: getattr(spec, k) for k in ("length", "width", "thickness", "n_elements",
                                           "theory", "boundary", "rotary_inertia",
                                           "sensor_gain", "tip_mass", "tip_inertia")}
@@ -33,7 +33,8 @@ def beam_to_dict(spec: SmartBeam) -> dict:
 
 
 def study_to_dict(study: Study) -> dict:
-    """The TOML tables of ``study`` (inverse of :func:`study_from_dict`)."""
+    """The TOML tables of ``study`` (inverse of
+    :func:`smartbeam.io.study_config.study_from_dict`)."""
     out = beam_to_dict(study.beam)
     patches = out.pop("patches")
     for name in ("uncertainty", "weights", "h2", "hinf", "ks", "musyn", "dvf", "analysis"):

@@ -19,7 +19,6 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.linalg as sla
 
 from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, num
@@ -27,7 +26,7 @@ from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError
 from ..systems._ss import partition
 from ..systems.closed_loop import controller_arrays, stability_tol
-from ..systems.freqresp import Evaluator
+from ..systems.freqresp import Evaluator, balanced_poles
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import UncertainPlant
 from ._svd import svd
@@ -168,15 +167,6 @@ def _performance(P, K, sensitivity: bool):
     return sys, ev, ev.poles
 
 
-def _poles(A):
-    """Eigenvalues of ``A`` as :class:`~smartbeam.systems.freqresp.Evaluator` computes its
-    poles (of the balanced matrix), without the eigenvectors."""
-    if A.shape[0] == 0:
-        return np.zeros(0, complex)
-    return sla.eigvals(sla.matrix_balance(A, permute=True, scale=True)[0],
-                       check_finite=False)
-
-
 @with_blas_threads
 def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000,
                       seed: int = 0, *, box: float = 1.0, margin=None, weight=None,
@@ -253,18 +243,16 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
                                    "samples; raise max_time or lower n", iterations=i,
                                    elapsed=time.monotonic() - t0)
         Pi = up.rebuild(dict(zip(names, d.tolist(), strict=True)))
-        if not performance:         # the closed-loop poles only
+        if performance:
+            sys, ev, poles = _performance(Pi, K, weight is not None)
+            A = sys[0]
+        else:                       # the closed-loop poles only
             A = lft_arrays(Pi, K).A
-            poles = _poles(A)
-            maxre[i] = poles.real.max() if poles.size else -np.inf
-            stable[i] = maxre[i] < -stability_tol(A)
-            perf[i] = np.nan if stable[i] else np.inf
-            continue
-        sys, ev, poles = _performance(Pi, K, weight is not None)
+            poles = balanced_poles(A)
         maxre[i] = poles.real.max() if poles.size else -np.inf
-        stable[i] = maxre[i] < -stability_tol(sys[0])
-        if not stable[i]:
-            perf[i] = np.inf
+        stable[i] = maxre[i] < -stability_tol(A)
+        if not stable[i] or not performance:
+            perf[i] = np.nan if stable[i] else np.inf
             continue
         w = np.union1d(grid, np.abs(poles.imag[poles.imag > 0]))
         G = ev(w, ev.default_refine())

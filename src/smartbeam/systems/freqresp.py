@@ -47,11 +47,25 @@ _CHUNK = 2_000_000  # complex entries of one block of modal weights (memory boun
 _METHODS = ("auto", "eig", "schur")
 
 
+def _balanced(A):
+    """``(A_b, T)``: ``A_b = T^-1 A T``, the exact diagonal (and permutation) balancing."""
+    return sla.matrix_balance(A, permute=True, scale=True)
+
+
+def balanced_poles(A) -> np.ndarray:
+    """The eigenvalues of ``A`` as :class:`Evaluator` computes its poles (of the balanced
+    matrix), without the eigenvectors (a stability test only needs these)."""
+    A = np.asarray(A, dtype=float)
+    if A.shape[0] == 0:
+        return np.zeros(0, complex)
+    return sla.eigvals(_balanced(A)[0], check_finite=False)
+
+
 def _balance(A, B, C):
     """Exact diagonal (and permutation) similarity that balances ``A``."""
     if A.shape[0] == 0:
         return A, B, C
-    Ab, T = sla.matrix_balance(A, permute=True, scale=True)
+    Ab, T = _balanced(A)
     Tinv = np.zeros_like(T)
     nz = T != 0  # T is a scaled permutation: one power of two per row and column
     Tinv.T[nz] = 1.0 / T[nz]
