@@ -180,15 +180,21 @@ def test_cold_mussv_bounds_match_the_separate_searches(seed):
     """The staged search (power iteration, upper bound, then the rest with the upper bound
     as target) is as good as the two bounds computed separately: the upper bound is the
     converged one or within rtol of the lower bound, the lower bound the full search's or
-    within rtol of the upper bound, and its perturbation is verified."""
+    within rtol of the upper bound, and its perturbation is verified.
+
+    The staged upper-bound solve starts with the power iteration's lower bound as its target,
+    so it follows another central path than the separate call; both stop once the barrier
+    certifies that less than ``tol = min(1e-4, rtol / 10)`` (relative) is left to gain, so
+    two converged values agree to that ``tol``, not to round-off."""
     rng = np.random.default_rng(seed)
     M = rng.standard_normal((6, 6)) + 1j * rng.standard_normal((6, 6))
     rtol = 1e-3
+    tol = min(1e-4, 0.1 * rtol)
     both = sb.mussv(M, MIXED, rtol=rtol)
     up = sb.mussv(M, MIXED, lower=False, rtol=rtol).upper
     lo = sb.mussv(M, MIXED, upper=False, rtol=rtol).lower
     assert both.lower <= both.upper
-    assert both.upper <= max(up, both.lower * (1 + rtol)) * (1 + 1e-9)
+    assert both.upper <= max(up, both.lower * (1 + rtol)) * (1 + tol)
     assert both.lower >= min(lo, both.upper / (1 + rtol)) * (1 - 1e-6)
     if both.perturbation is not None:
         assert verify_perturbation(M, both.perturbation)

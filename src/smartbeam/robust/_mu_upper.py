@@ -193,7 +193,11 @@ def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
         return best_lam, best_x, used
     R2 = max(1e8 * N, 1e2 * float(x[par.pD:] @ x[par.pD:]))
     b = target2 if 0 < target2 < lam else lam
-    gap = S0 * abs(b)
+    # the first gap is relative to the value the solve starts from, not to a (lower) target:
+    # a target-stopped warm solve then starts on a looser central path and needs fewer
+    # Newton steps (measured on the study's six mu analyses: 9 % fewer diagonal, 18 % fewer
+    # full-scaling steps, no bound looser than the polish's goal)
+    gap = S0 * max(abs(b), lam)
     work = Work()                 # the full Hessian's scratch, shared by the levels
     for _ in range(outer):
         if best_lam < max(target2, 0.0) or used >= max_newton or time.monotonic() > deadline:
