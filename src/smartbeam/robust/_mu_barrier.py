@@ -10,6 +10,7 @@ is followed along its central path: damped Newton steps on
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 import scipy.linalg as sla
@@ -52,8 +53,14 @@ class Barrier:
         Ls, info = _potrf(S, lower=1, clean=0)    # reads the lower triangle only
         if info != 0:
             return np.inf, None
-        v = tau * s - 2.0 * np.sum(np.log(np.diag(Ls).real)) - logdet_d - np.log(self.R2 - q)
-        return float(v), (Ls, Ld, q)
+        logs = (2.0 * np.sum(np.log(np.diag(Ls).real)), logdet_d, np.log(self.R2 - q))
+        return _phi(tau, s, logs), (Ls, Ld, q, logs)
+
+    @staticmethod
+    def retau(z, tau, fac):
+        """:meth:`value` at the same point for another weight ``tau`` (the log-det terms do
+        not depend on it: no new factorization), bit-identical to a fresh evaluation."""
+        return _phi(tau, z[-1], fac[3]), fac
 
     def _s_diag(self, x, s, shift):
         """S for diagonal D and G (one product; D's factor is its diagonal e = d - shift)."""
@@ -96,7 +103,7 @@ class Barrier:
     def kkt_dense(self, z, tau, fac):
         """(KKT matrix, gradient) of the full parametrization from the stacked basis
         (:mod:`~smartbeam.robust._mu_dense`; small problems)."""
-        Ls, Ld, q = fac
+        Ls, Ld, q = fac[:3]
         return self.dense().kkt(Ls, Ld, tau, z[self.par.pD:-1], self.R2 - q, self.a)
 
     def dense(self) -> DenseSystem:
@@ -115,7 +122,7 @@ class Barrier:
         diag(M W D_k W) = (W o conj X)^T dk; the 0/1 maps of ``par`` sum them onto x.
         """
         par, t, dk = self.par, self.b, self.dk
-        Ls, e, q = fac
+        Ls, e, q = fac[:3]
         W = _inverse(Ls)
         X = W @ self.Mh
         Y = self.M @ X
@@ -172,7 +179,7 @@ class Barrier:
         of D - h (a @ x) I adds the rank-two correction of its shift (h = EPS / N).
         """
         par, M, Mh, Dk, t = self.par, self.M, self.Mh, self.Dk, self.b
-        Ls, Ld, q = fac
+        Ls, Ld, q = fac[:3]
         N = par.N
         W = _inverse(Ls)
         Di = _inverse(Ld)
@@ -255,6 +262,11 @@ class Barrier:
         K[pD:p, p] = K[p, pD:p] = mG.vec_re(-1j * (M @ Q - Q @ Mh)[rc])
 
 
+def _phi(tau, s, logs):
+    """tau s - log det S - log det D - log(R^2 - |g|^2) from the three log terms."""
+    return float(tau * s - logs[0] - logs[1] - logs[2])
+
+
 def _gather(F, idx, work, key):
     """F.ravel()[idx]: large gathers into ``work``'s array ``key`` (no fresh pages)."""
     v = np.ascontiguousarray(F).ravel()
@@ -264,12 +276,21 @@ def _gather(F, idx, work, key):
 
 
 def _inverse(L):
-    """S^-1 from the lower Cholesky factor of S (LAPACK potri, then the Hermitian fill)."""
+    """S^-1 from the lower Cholesky factor of S (LAPACK potri, then the Hermitian fill: the
+    lower triangle as computed, its conjugate transpose above, the diagonal's real part)."""
     Li, _ = _potri(L, lower=1)
-    Li = np.tril(Li)
-    W = Li + Li.conj().T
-    W.flat[::len(W) + 1] *= 0.5
+    n = len(Li)
+    W = np.where(_lower(n), Li, Li.conj().T)
+    W.flat[::n + 1] = Li.flat[::n + 1].real
     return W
+
+
+@lru_cache(maxsize=64)
+def _lower(n: int) -> np.ndarray:
+    """Boolean mask of the lower triangle (diagonal included) of an n x n matrix."""
+    m = np.tri(n, dtype=bool)
+    m.setflags(write=False)
+    return m
 
 
 def _solve_kkt(K, grad, work: Work | None = None):

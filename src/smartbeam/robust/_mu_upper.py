@@ -166,7 +166,7 @@ def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget, centered=Fal
         if b == target2 and g < ACC * s:
             break
         tau *= MU
-        val, fac = bar.value(z, tau)
+        val, fac = bar.retau(z, tau, fac)
     return z, fac, tau, Dk, infeasible, used
 
 
@@ -193,11 +193,13 @@ def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
         return best_lam, best_x, used
     R2 = max(1e8 * N, 1e2 * float(x[par.pD:] @ x[par.pD:]))
     b = target2 if 0 < target2 < lam else lam
-    # the first gap is relative to the value the solve starts from, not to a (lower) target:
-    # a target-stopped warm solve then starts on a looser central path and needs fewer
-    # Newton steps (measured on the study's six mu analyses: 9 % fewer diagonal, 18 % fewer
-    # full-scaling steps, no bound looser than the polish's goal)
-    gap = S0 * max(abs(b), lam)
+    # a target-stopped solve's first gap is relative to the value it starts from, not to
+    # the (lower) target: it starts on a looser central path and needs fewer Newton steps
+    # (the study's six mu analyses: 9 % fewer diagonal, 18 % fewer full-scaling steps, no
+    # bound looser than the polish's goal). A centred solve keeps the target-relative gap:
+    # its scalings feed interval certificates, and the looser start certified shorter
+    # intervals (the H2 loop's whole-axis cover needed 1.1 x its peak instead of 1.05 x)
+    gap = S0 * (abs(b) if centered else max(abs(b), lam))
     work = Work()                 # the full Hessian's scratch, shared by the levels
     for _ in range(outer):
         if best_lam < max(target2, 0.0) or used >= max_newton or time.monotonic() > deadline:
