@@ -15,10 +15,11 @@ import math
 import numpy as np
 from scipy.linalg import get_lapack_funcs
 
-__all__ = ["lu_factor", "lu_solve", "vnorm"]
+__all__ = ["eigvalsh_general", "lu_factor", "lu_solve", "vnorm"]
 
 _GETRS: dict = {}
 _GETRF: dict = {}
+_GVD: dict = {}
 
 
 def lu_factor(a: np.ndarray):
@@ -46,6 +47,25 @@ def lu_solve(lu_and_piv, b: np.ndarray, trans: int = 0) -> np.ndarray:
     if info != 0:
         raise ValueError(f"illegal value in {-info}th argument of internal getrs")
     return x
+
+
+def eigvalsh_general(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``scipy.linalg.eigh(a, b, eigvals_only=True)`` for square ndarrays of one shape: the
+    same LAPACK driver (``?sygvd`` / ``?hegvd``, lower triangle, ``itype=1``), so the same
+    eigenvalues; raises ``ValueError`` on non-finite input and ``LinAlgError`` where scipy
+    does (``b`` not positive definite, no convergence)."""
+    if not (np.isfinite(a).all() and np.isfinite(b).all()):
+        raise ValueError("array must not contain infs or NaNs")
+    key = (a.dtype.char, b.dtype.char)
+    gvd = _GVD.get(key)
+    if gvd is None:
+        name = "hegvd" if np.iscomplexobj(a) or np.iscomplexobj(b) else "sygvd"
+        gvd = _GVD[key] = get_lapack_funcs((name,), (a, b))[0]
+    w, _, info = gvd(a=a, b=b, uplo="L", jobz="N", itype=1, overwrite_a=0, overwrite_b=0)
+    if info != 0:
+        raise np.linalg.LinAlgError(f"generalized Hermitian eigenvalue problem: LAPACK info "
+                                    f"{info} (b not positive definite, or no convergence)")
+    return w
 
 
 def vnorm(x: np.ndarray) -> float:

@@ -53,7 +53,7 @@ class Barrier:
         Ls, info = _potrf(S, lower=1, clean=0)    # reads the lower triangle only
         if info != 0:
             return np.inf, None
-        logs = (2.0 * np.sum(np.log(np.diag(Ls).real)), logdet_d, np.log(self.R2 - q))
+        logs = (2.0 * np.log(Ls.diagonal().real).sum(), logdet_d, np.log(self.R2 - q))
         return _phi(tau, s, logs), (Ls, Ld, q, logs)
 
     @staticmethod
@@ -71,7 +71,7 @@ class Barrier:
         GM = g[:, None] * self.M
         S = -((self.Mh * d[None, :]) @ self.M) - 1j * (GM - GM.conj().T)
         S.flat[::len(d) + 1] += s * self.dk + self.b * d
-        return S, float(np.sum(np.log(e))), e
+        return S, float(np.log(e).sum()), e
 
     def _s_dense(self, z):
         """S and the shifted D's factor from the stacked basis (small problems)."""
@@ -130,13 +130,13 @@ class Barrier:
         aW2, aX2 = np.abs(W) ** 2, np.abs(X) ** 2
         HDD = (t * t) * aW2 - t * (aX2 + aX2.T) + np.abs(Y) ** 2
         ie = 1.0 / e                              # 1 / (d - shift)
-        dW, dQ = np.diag(W).real, aW2 @ dk
+        dW, dQ = W.diagonal().real, aW2 @ dk
         p, pD = par.size, par.pD
         K = np.zeros((p + 2, p + 2))
         grad = np.empty(p + 1)
         eye = par.eye_D
         K[:pD, :pD] = (HDD if eye else P.T @ HDD @ P) + (Pe.T * (ie * ie)[None, :]) @ Pe
-        gd = np.diag(Y).real - t * dW
+        gd = Y.diagonal().real - t * dW
         grad[:pD] = (gd if eye else gd @ P) - ie @ Pe
         kd = t * dQ - dk @ aX2
         K[:pD, p] = K[p, :pD] = kd if eye else kd @ P
@@ -155,7 +155,7 @@ class Barrier:
                              + (4.0 / den**2) * np.outer(xg, xg))
             K[:pD, pD:p] = HDG if both else P.T @ HDG @ Qg
             K[pD:p, :pD] = K[:pD, pD:p].T
-            gx = 2.0 * np.diag(X).imag
+            gx = 2.0 * X.diagonal().imag
             grad[pD:p] = (gx if par.eye_G else gx @ Qg) + 2.0 * xg / den
             kg = 2.0 * (dk @ WX).imag
             K[pD:p, p] = K[p, pD:p] = kg if par.eye_G else kg @ Qg

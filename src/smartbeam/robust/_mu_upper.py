@@ -172,7 +172,7 @@ def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget, centered=Fal
 
 def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
          max_newton: int = 300, deadline: float = np.inf, outer: int = 40,
-         centered: bool = False):
+         centered: bool = False, lam0: float | None = None):
     """Minimize lambda_max(A(x), D(x)) from x0; returns (lam, x, newton steps).
 
     Dinkelbach iteration with the reference scaling D_k = D(x_k): the level
@@ -183,11 +183,12 @@ def gevp(par: Param, M, x0, *, target2: float = -np.inf, tol: float = 1e-4,
     the target is below the optimum). Each level's first barrier gap is a fraction of the
     previous level's progress |s|, so it starts near its central path. Stops when |s| + gap
     is below ``tol`` b times the slope of psi, when a level no longer improves, or once
-    lambda < 0 (the LMI then holds at beta = 0).
+    lambda < 0 (the LMI then holds at beta = 0). ``lam0``: lambda_max at ``x0`` if the
+    caller has it (used when the normalization leaves ``x0`` unchanged).
     """
     N = par.N
     x = normalize(par, x0)
-    lam = par.lam(M, x)
+    lam = lam0 if lam0 is not None and np.array_equal(x, x0) else par.lam(M, x)
     best_lam, best_x, used = lam, x.copy(), 0
     if not np.isfinite(lam):
         return best_lam, best_x, used
@@ -278,7 +279,8 @@ def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
 
     def diagonal_from(st):
         lam, x, k = gevp(pd, st.scaled(Msq), st.x, target2=t2, tol=tol,
-                         max_newton=max_newton, deadline=deadline, centered=centered)
+                         max_newton=max_newton, deadline=deadline, centered=centered,
+                         lam0=st.lam)
         return UpperState(False, x, lam, k, t=st.t)
 
     used = 0
@@ -312,7 +314,7 @@ def upper_bound(sq: Square, Msq: np.ndarray, *, warm: UpperState | None = None,
         fs = to_full(sq, best)
         lam, x, k = gevp(param_for(sq.kinds, sq.sizes, True), fs.scaled(Msq), fs.x,
                          target2=t2, tol=tol, max_newton=max_newton, deadline=deadline,
-                         centered=centered)
+                         centered=centered, lam0=fs.lam if fs is best else None)
         used += k
         if lam < best.lam:
             best = UpperState(True, x, lam, used, t=fs.t)

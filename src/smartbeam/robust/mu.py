@@ -14,7 +14,6 @@ import time
 from dataclasses import dataclass, field
 
 import numpy as np
-import scipy.linalg as sla
 
 from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, num, structure_text
@@ -22,6 +21,7 @@ from .._threads import with_blas_threads
 from ..errors import ConfigError
 from ..systems.blocks import ComplexFull, ComplexRepeated, Structure, as_structure
 from . import _mu_closed_form as cf
+from ._lapack import eigvalsh_general
 from ._mu_solve_lower import exact_test, lower_stage
 from ._mu_upper import FULL_MAX_PARAMS, UpperState, full_skipped, scalings_matrices, upper_bound
 from ._square import square_form
@@ -65,7 +65,7 @@ class MuScalings(Frozen):
 
     def residual(self, M, beta: float) -> float:
         """Largest generalized eigenvalue of ``(lmi(M, beta), D_right)`` (<= 0 certifies)."""
-        return float(sla.eigh(self.lmi(M, beta), self.D_right, eigvals_only=True)[-1])
+        return float(eigvalsh_general(self.lmi(M, beta), self.D_right)[-1])
 
 
 @dataclass(frozen=True, eq=False, repr=False)
@@ -129,7 +129,7 @@ def _certify(M, sc: MuScalings, smax: float):
     ``sc.residual(M, beta)``, or None if they certify nothing useful."""
     try:
         A = sc.lmi(M, 0.0)
-        lam = float(sla.eigh(A, sc.D_right, eigvals_only=True)[-1])
+        lam = float(eigvalsh_general(A, sc.D_right)[-1])
     except (np.linalg.LinAlgError, ValueError):
         return None
     if not np.isfinite(lam):
