@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 
 import smartbeam as sb
 from smartbeam.study.mu_phase import MuPhase, default_workers, mu_analyses
@@ -65,6 +66,23 @@ def test_analyses_taken_back_by_the_caller_give_the_workers_numbers():
         assert np.array_equal(serial[0][name].upper, pooled[0][name].upper)
         assert serial[2][name].peak_upper == pooled[2][name].peak_upper
         assert serial[1][name].worst_stability == pooled[1][name].worst_stability
+
+
+def test_the_pool_starts_in_the_background_and_closes_cleanly():
+    """With a forkserver the workers start in a thread (starting them waits for the
+    server's imports, which the caller need not do): the constructor returns with that
+    thread running or done, and a pool closed before any submission (or during its start)
+    ends it without error; the workers, once started, run analyses."""
+    if "forkserver" not in mp.get_all_start_methods():
+        pytest.skip("no forkserver on this platform: the workers start synchronously")
+    with MuPhase(2) as phase:
+        assert phase._starter is not None
+    assert phase._starter is None and phase._ex is None
+    phase = MuPhase(2)
+    phase._started()
+    assert phase._starter is None
+    assert phase._ex.submit(sum, [1, 2]).result(timeout=60) == 3
+    phase.close()
 
 
 def test_daemonic_processes_run_in_order():

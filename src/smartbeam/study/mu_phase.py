@@ -140,7 +140,9 @@ def _warm_up() -> None:
 
 
 class MuPhase:
-    """The mu phase as a pipeline: worker processes start (and import) at once, the analyses
+    """The mu phase as a pipeline: worker processes start (and import) at once (with a
+    forkserver in a background thread, as starting them waits for the server's imports), the
+    analyses
     are submitted when the controllers exist, the caller does other work meanwhile and
     collects the results at the end. When it does, it first takes back the analyses no worker
     has started yet and runs them itself (its core would otherwise idle while the workers
@@ -170,11 +172,39 @@ class MuPhase:
         self._warned = False            # that the pool broke (warned once)
         self._done_at: dict = {}
         self._t_submit = None
+        self._starter = None
         if self.workers > 1:
+            ctx = pool_context()
+            forked = ctx.get_start_method() == "forkserver"
             with one_blas_thread():
-                self._ex = ProcessPoolExecutor(self.workers, mp_context=pool_context())
-                for _ in range(self.workers):      # spawn (and import) every worker now
-                    self._ex.submit(_warm_up)
+                self._ex = ProcessPoolExecutor(self.workers, mp_context=ctx)
+                if forked:
+                    from multiprocessing import forkserver
+
+                    forkserver.ensure_running()    # the server, and so its forks: one thread
+                else:
+                    self._warm_all()               # spawned children copy the environment
+            if forked:
+                # starting the workers waits for the forkserver's imports (0.2-0.5 s): in a
+                # thread, while this one builds the model and designs the controllers
+                self._starter = threading.Thread(target=self._warm_all, daemon=True,
+                                                 name="smartbeam-mu-pool-start")
+                self._starter.start()
+
+    def _warm_all(self) -> None:
+        """Start (and import) every worker now; a pool that fails to start is left for
+        :meth:`_dispatch` to find broken (the analyses then run in this process)."""
+        try:
+            for _ in range(self.workers):
+                self._ex.submit(_warm_up)
+        except RuntimeError:          # BrokenProcessPool, or shut down
+            pass
+
+    def _started(self) -> None:
+        """Wait for the background start of the workers (if any)."""
+        if self._starter is not None:
+            self._starter.join()
+            self._starter = None
 
     def submit(self, up, controllers: dict, weight, analysis, worst_case: bool = False
                ) -> None:
@@ -203,6 +233,7 @@ class MuPhase:
         self._submit_one = lambda t: self._ex.submit(_task, t[0], parts, arrays[t[1]],
                                                      weight, analysis)
         self._queue = list(self._tasks)
+        self._started()
         for _ in range(self.workers):
             self._dispatch()
 
@@ -308,6 +339,7 @@ class MuPhase:
         return out
 
     def close(self) -> None:
+        self._started()
         if self._ex is not None:
             self._ex.shutdown(wait=True, cancel_futures=True)
             self._ex = None
