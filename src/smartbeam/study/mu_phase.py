@@ -141,10 +141,9 @@ def _warm_up() -> None:
 
 class MuPhase:
     """The mu phase as a pipeline: worker processes start (and import) at once (with a
-    forkserver in a background thread, as starting them waits for the server's imports), the
-    analyses
-    are submitted when the controllers exist, the caller does other work meanwhile and
-    collects the results at the end. When it does, it first takes back the analyses no worker
+    forkserver in a background thread, as starting them waits for the server's imports),
+    the analyses are submitted when the controllers exist, the caller does other work
+    meanwhile and collects the results at the end. When it does, it first takes back the analyses no worker
     has started yet and runs them itself (its core would otherwise idle while the workers
     finish).
 
