@@ -307,3 +307,83 @@ def test_the_damped_newton_step_passes_the_line_search(kinds, seed, full):
     t = 1.0 / (1.0 + np.sqrt(dec))
     v2, _ = bar.value(z + t * dz, tau)
     assert v2 <= val - 0.25 * t * dec + 1e-9 * abs(val)
+
+
+@settings(max_examples=20, deadline=None)
+@given(kinds=KINDS, seed=st.integers(0, 10**6), full=st.booleans())
+def test_a_new_barrier_weight_reuses_the_log_dets_bit_for_bit(kinds, seed, full):
+    """Barrier.retau (the value at another tau from the point's stored log-det terms) is
+    the value a fresh evaluation gives, to the last bit, with the same factors."""
+    rng = np.random.default_rng(seed)
+    par = param_for(tuple(k for k, _ in kinds), tuple(n for _, n in kinds), full)
+    M = crandn(rng, par.N, par.N)
+    M /= np.linalg.norm(M, 2)
+    bar, z, _ = _barrier_at_identity(par, M, rng.uniform(0.3, 2.0), 1e8 * par.N,
+                                     0.3 * rng.standard_normal(par.pG))
+    val, fac = bar.value(z, 2.0)
+    assert np.isfinite(val)
+    for tau in (40.0, 800.0):
+        fresh, fac2 = bar.value(z, tau)
+        again, fac3 = bar.retau(z, tau, fac)
+        assert again == fresh and fac3 is fac
+        assert np.array_equal(fac2[0], fac[0])
+
+
+def test_the_hermitian_inverse_from_potri_is_the_old_fill_bit_for_bit():
+    """_inverse (potri's lower triangle, its conjugate transpose above, the diagonal's real
+    part) equals the tril + conj-transpose fill it replaced, and is S^-1."""
+    from scipy.linalg import lapack
+
+    from smartbeam.robust._mu_barrier import _inverse
+
+    rng = np.random.default_rng(3)
+    for n in (1, 5, 24, 28):
+        X = crandn(rng, n, n)
+        S = X @ X.conj().T + n * np.eye(n)
+        L, info = lapack.zpotrf(S, lower=1, clean=0)
+        assert info == 0
+        Li = np.tril(lapack.zpotri(L, lower=1)[0])
+        old = Li + Li.conj().T
+        old.flat[::n + 1] *= 0.5
+        W = _inverse(L)
+        assert np.array_equal(W, old)
+        assert_allclose(W @ S, np.eye(n), atol=1e-12)
+
+
+def test_generalized_eigenvalues_are_scipys_and_fail_like_it():
+    """eigvalsh_general == scipy.linalg.eigh(a, b, eigvals_only=True) (the same LAPACK
+    driver) for complex and real pencils; non-finite input is a ValueError and a b that is
+    not positive definite a LinAlgError, as in scipy."""
+    import scipy.linalg as sla
+
+    from smartbeam.robust._lapack import eigvalsh_general
+
+    rng = np.random.default_rng(4)
+    for n, cplx in ((1, True), (6, True), (28, True), (9, False)):
+        X = crandn(rng, n, n) if cplx else rng.standard_normal((n, n))
+        Y = crandn(rng, n, n) if cplx else rng.standard_normal((n, n))
+        a, b = X + X.conj().T, Y @ Y.conj().T + np.eye(n)
+        assert np.array_equal(eigvalsh_general(a, b), sla.eigh(a, b, eigvals_only=True))
+    a[0, 0] = np.nan
+    with pytest.raises(ValueError):
+        eigvalsh_general(a, b)
+    with pytest.raises(np.linalg.LinAlgError):
+        eigvalsh_general(np.eye(3), -np.eye(3))
+
+
+def test_gevp_uses_a_given_start_value_only_for_an_unchanged_start():
+    """gevp's lam0 (lambda_max at x0, known to the caller) replaces the recomputation when
+    normalizing leaves x0 as it is: the same optimization, bit for bit; a wrong lam0 for a
+    start that normalizing changes is ignored."""
+    rng = np.random.default_rng(5)
+    par = param_for(("r", "c", "f"), (2, 1, 2), False)
+    M = crandn(rng, par.N, par.N)
+    M /= np.linalg.norm(M, 2)
+    x0 = normalize(par, np.abs(rng.standard_normal(par.size)) + 0.5)
+    lam0 = par.lam(M, x0)
+    ref = gevp(par, M, x0, max_newton=60)
+    got = gevp(par, M, x0, max_newton=60, lam0=lam0)
+    assert got[0] == ref[0] and np.array_equal(got[1], ref[1]) and got[2] == ref[2]
+    scaled = 3.0 * x0          # normalizing changes it: lam0 = -1 must not be used
+    bad = gevp(par, M, scaled, max_newton=60, lam0=-1.0)
+    assert bad[0] > 0 and bad[0] == gevp(par, M, scaled, max_newton=60)[0]

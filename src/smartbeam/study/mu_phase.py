@@ -143,9 +143,9 @@ class MuPhase:
     """The mu phase as a pipeline: worker processes start (and import) at once (with a
     forkserver in a background thread, as starting them waits for the server's imports),
     the analyses are submitted when the controllers exist, the caller does other work
-    meanwhile and collects the results at the end. When it does, it first takes back the analyses no worker
-    has started yet and runs them itself (its core would otherwise idle while the workers
-    finish).
+    meanwhile and collects the results at the end. When it does, it first takes back the
+    analyses no worker has started yet and runs them itself (its core would otherwise idle
+    while the workers finish).
 
     Analyses go to the pool one at a time, when a worker is free (a
     ``ProcessPoolExecutor`` queues one more call than it has workers, and a queued call can
