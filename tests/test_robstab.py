@@ -239,3 +239,25 @@ def test_robstab_certify_gives_a_whole_axis_margin_no_larger_than_the_grid():
     assert m.guaranteed, m.guarantee
     assert m.margin[0] == pytest.approx(min(plain.margin[0], 1 / m.certified_level), rel=1e-12)
     assert m.margin[0] <= m.margin[1] and m.margin[1] == plain.margin[1]
+
+
+@pytest.mark.slow
+def test_the_study_h2_loop_is_certified_on_the_whole_axis_at_1_05_times_its_peak():
+    """The study's H2 loop (4 elements, the default box): the whole-axis cover by interval
+    certificates completes at 1.05 x the sweep's peak (its centred scalings certify long
+    enough intervals), so the whole-axis margin is the grid margin / 1.05. A barrier start
+    that certified shorter intervals needed 1.1 x (whole-axis margin 2.877 instead of
+    3.014)."""
+    from smartbeam.study.run import _model_phase
+    from smartbeam.study.spec import paper_study
+
+    study = paper_study()
+    model = _model_phase(study)[0]
+    w, u = study.weights, study.uncertainty
+    P = sb.plant(model, voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
+    up = sb.uncertain_plant(model, u.for_plant(), combine=u.combine,
+                            voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
+    m = sb.robstab(up, sb.h2syn(P).K, certify=True)
+    assert m.guaranteed, m.guarantee
+    assert m.certified_level <= 1.05 * m.peak_upper * (1 + 1e-12), m.guarantee
+    assert m.margin[0] == pytest.approx(1 / m.certified_level, rel=1e-12)
