@@ -288,17 +288,23 @@ def test_large_newton_step_by_cholesky_equals_the_lu_of_the_kkt_system():
     assert_allclose(dec_ch, dec_lu, rtol=1e-8)
 
 
-@settings(max_examples=25, deadline=None)
-@given(kinds=KINDS, seed=st.integers(0, 10**6), full=st.booleans())
-def test_the_damped_newton_step_passes_the_line_search(kinds, seed, full):
-    """phi is self-concordant: the step 1/(1 + lambda) along the Newton direction is
-    feasible and passes the Armijo test with 0.25, which bounds the line search's trials."""
+def _random_barrier(kinds, seed, full):
+    """(rng, Barrier, z) at D = I on a random normalized M of the structure ``kinds``."""
     rng = np.random.default_rng(seed)
     par = param_for(tuple(k for k, _ in kinds), tuple(n for _, n in kinds), full)
     M = crandn(rng, par.N, par.N)
     M /= np.linalg.norm(M, 2)
     bar, z, _ = _barrier_at_identity(par, M, rng.uniform(0.3, 2.0), 1e8 * par.N,
                                      0.3 * rng.standard_normal(par.pG))
+    return rng, bar, z
+
+
+@settings(max_examples=25, deadline=None)
+@given(kinds=KINDS, seed=st.integers(0, 10**6), full=st.booleans())
+def test_the_damped_newton_step_passes_the_line_search(kinds, seed, full):
+    """phi is self-concordant: the step 1/(1 + lambda) along the Newton direction is
+    feasible and passes the Armijo test with 0.25, which bounds the line search's trials."""
+    rng, bar, z = _random_barrier(kinds, seed, full)
     tau = float(rng.uniform(0.1, 100.0))
     val, fac = bar.value(z, tau)
     assert np.isfinite(val)
@@ -314,12 +320,7 @@ def test_the_damped_newton_step_passes_the_line_search(kinds, seed, full):
 def test_a_new_barrier_weight_reuses_the_log_dets_bit_for_bit(kinds, seed, full):
     """Barrier.retau (the value at another tau from the point's stored log-det terms) is
     the value a fresh evaluation gives, to the last bit, with the same factors."""
-    rng = np.random.default_rng(seed)
-    par = param_for(tuple(k for k, _ in kinds), tuple(n for _, n in kinds), full)
-    M = crandn(rng, par.N, par.N)
-    M /= np.linalg.norm(M, 2)
-    bar, z, _ = _barrier_at_identity(par, M, rng.uniform(0.3, 2.0), 1e8 * par.N,
-                                     0.3 * rng.standard_normal(par.pG))
+    rng, bar, z = _random_barrier(kinds, seed, full)
     val, fac = bar.value(z, 2.0)
     assert np.isfinite(val)
     for tau in (40.0, 800.0):
