@@ -8,7 +8,6 @@ import pytest
 import smartbeam as sb
 from smartbeam.robust.mu import solve
 from smartbeam.robust.mu_interval import (
-    _lam_max,
     certified_interval,
     certify_axis,
     lmi_crossings,
@@ -76,13 +75,13 @@ def test_interval_ends_are_crossings_and_the_inside_is_certified(seed):
     ends = [x for x in (low, high) if 0 < x < np.inf]
     scale = max(1.0, beta**2)
     for x in ends:   # an end is a crossing (moved inwards by its accuracy): lambda ~ 0
-        lam = _lam_max(b.scalings, freqresp(sys, [x])[..., 0], beta)
+        lam = b.scalings.residual(freqresp(sys, [x])[..., 0], beta)
         assert lam <= 0 and lam > -1e-4 * scale
         assert np.min(np.abs(lmi_crossings(sys, b.scalings, beta) - x)) <= 2 * tol + 1e-12
     hi = high if np.isfinite(high) else 1e4 * max(w0, 1.0)
     xs = rng.uniform(low, hi, 1000)
     G = freqresp(sys, xs)
-    lams = [_lam_max(b.scalings, G[..., k], beta) for k in range(xs.size)]
+    lams = [b.scalings.residual(G[..., k], beta) for k in range(xs.size)]
     assert max(lams) < 0
 
 
@@ -174,7 +173,7 @@ def test_window_test_is_sound(seed):
                 proved += 1
                 pts = rng.uniform(x - h, x + h, 1000)
                 G = freqresp(s, pts)
-                assert max(_lam_max(sc, G[..., k], beta) for k in range(pts.size)) < 0
+                assert max(sc.residual(G[..., k], beta) for k in range(pts.size)) < 0
     assert proved > 0
 
 
@@ -192,7 +191,7 @@ def test_pencil_misses_no_sign_change(seed):
     sc = _scalings(rng, 3, spread=4)
     w = np.geomspace(0.01, 100, 3000)
     G = freqresp(s, w)
-    lam1 = np.array([_lam_max(sc, G[..., k], 1.0) for k in range(w.size)])
+    lam1 = np.array([sc.residual(G[..., k], 1.0) for k in range(w.size)])
     # lam(beta) = lam(1) + 1 - beta^2: at beta^2 = median + 1 the LMI changes inertia
     beta = float(np.sqrt(np.median(lam1) + 1.0))
     npos = np.array([np.sum(sla.eigh(sc.lmi(G[..., k], beta), sc.D_right,

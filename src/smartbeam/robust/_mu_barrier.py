@@ -35,7 +35,8 @@ class Barrier:
         self._dense = None         # DenseSystem of kkt_dense, built on first use
 
     def value(self, z, tau):
-        """phi at z = (x, s) and the factors reused by :meth:`newton` (inf, None outside)."""
+        """phi at z = (x, s) and the factors reused by :meth:`newton` and :meth:`retau`:
+        (Cholesky factor of S, D's factor, |g|^2, the three log terms); (inf, None) outside."""
         par = self.par
         x, s = z[:-1], z[-1]
         xg = x[par.pD:]
@@ -103,7 +104,7 @@ class Barrier:
     def kkt_dense(self, z, tau, fac):
         """(KKT matrix, gradient) of the full parametrization from the stacked basis
         (:mod:`~smartbeam.robust._mu_dense`; small problems)."""
-        Ls, Ld, q = fac[:3]
+        Ls, Ld, q, _ = fac
         return self.dense().kkt(Ls, Ld, tau, z[self.par.pD:-1], self.R2 - q, self.a)
 
     def dense(self) -> DenseSystem:
@@ -122,7 +123,7 @@ class Barrier:
         diag(M W D_k W) = (W o conj X)^T dk; the 0/1 maps of ``par`` sum them onto x.
         """
         par, t, dk = self.par, self.b, self.dk
-        Ls, e, q = fac[:3]
+        Ls, e, q, _ = fac
         W = _inverse(Ls)
         X = W @ self.Mh
         Y = self.M @ X
@@ -179,7 +180,7 @@ class Barrier:
         of D - h (a @ x) I adds the rank-two correction of its shift (h = EPS / N).
         """
         par, M, Mh, Dk, t = self.par, self.M, self.Mh, self.Dk, self.b
-        Ls, Ld, q = fac[:3]
+        Ls, Ld, q, _ = fac
         N = par.N
         W = _inverse(Ls)
         Di = _inverse(Ld)

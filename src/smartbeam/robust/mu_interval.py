@@ -178,10 +178,6 @@ def lmi_crossings(sys, scalings: MuScalings, beta: float) -> np.ndarray:
     return np.unique(np.round(_crossings(s, scalings, beta)[0], 12))
 
 
-def _lam_max(sc: MuScalings, M: np.ndarray, beta: float) -> float:
-    return float(sla.eigh(sc.lmi(M, beta), sc.D_right, eigvals_only=True)[-1])
-
-
 def certified_interval(sys, scalings: MuScalings, beta: float, omega: float
                        ) -> tuple[float, float, float] | None:
     """``(low, high, tol)``: ``scalings`` certify ``mu <= beta`` on ``[low, high]`` around
@@ -200,7 +196,7 @@ def certified_interval(sys, scalings: MuScalings, beta: float, omega: float
     """
     s = as_arrays(sys)
     M = freqresp(s, [omega])[..., 0]
-    if not np.all(np.isfinite(M)) or _lam_max(scalings, M, beta) >= 0:
+    if not np.all(np.isfinite(M)) or scalings.residual(M, beta) >= 0:
         return None
     w, win = np.zeros(0), np.zeros(0)
     if s.A.size:
@@ -228,7 +224,7 @@ def certified_interval(sys, scalings: MuScalings, beta: float, omega: float
     pts = np.geomspace(lo_c, hi_c, CHECK_POINTS + 2)[1:-1]
     G = freqresp(s, pts)
     for k, x in enumerate(pts):
-        if _lam_max(scalings, G[..., k], beta) >= 0:
+        if scalings.residual(G[..., k], beta) >= 0:
             if x > omega:
                 high = min(high, float(x))
             else:
@@ -280,7 +276,7 @@ def _negative_on(s, sc: MuScalings, frame, beta: float, x: float, tol: float
     :math:`\|d\Psi/d\omega\|` (plus round-off) must be negative.
     """
     M = freqresp(s, [x])[..., 0]
-    lam = _lam_max(sc, M, beta)
+    lam = sc.residual(M, beta)
     if not lam < 0:
         return None
     Rx = np.linalg.inv(1j * x * np.eye(s.A.shape[0]) - s.A)
@@ -330,7 +326,7 @@ def _scaled_frame(s, sc: MuScalings) -> _Frame | None:
 
 
 def _lmi_at_infinity(s, sc: MuScalings, beta: float) -> float:
-    return _lam_max(sc, s.D.astype(complex), beta)
+    return sc.residual(s.D.astype(complex), beta)
 
 
 def _response(s, omega: float) -> np.ndarray:
@@ -371,7 +367,7 @@ def _moderate(sc: MuScalings, M: np.ndarray, beta: float) -> MuScalings:
     if np.any(sc.G):
         for t in G_SHRINK:
             cand = MuScalings(sc.D_left, sc.D_right, t * sc.G)
-            if _lam_max(cand, M, beta) <= -MARGIN * beta**2:
+            if cand.residual(M, beta) <= -MARGIN * beta**2:
                 sc = cand
                 break
     # and D away from singular (degenerate corners of the D-G optimum): D + t I commutes
@@ -380,7 +376,7 @@ def _moderate(sc: MuScalings, M: np.ndarray, beta: float) -> MuScalings:
     for t in D_MIX:
         cand = MuScalings(sc.D_left + t * scale * np.eye(sc.D_left.shape[0]),
                           sc.D_right + t * scale * np.eye(sc.D_right.shape[0]), sc.G)
-        if _lam_max(cand, M, beta) <= -MARGIN * beta**2:
+        if cand.residual(M, beta) <= -MARGIN * beta**2:
             return cand
     return sc
 
