@@ -68,6 +68,45 @@ def test_analyses_taken_back_by_the_caller_give_the_workers_numbers():
         assert serial[1][name].worst_stability == pooled[1][name].worst_stability
 
 
+def test_controllers_submitted_one_at_a_time_give_the_numbers_of_one_submission():
+    """The study submits each controller as soon as it is designed: the queue stays in kind
+    order (every robust-stability analysis first, as one submission orders them) and the
+    numbers are those of a serial run of all the controllers at once."""
+    study = paper_study()
+    model = sb.assemble(sb.paper_beam()).reduced(2)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3,
+                                                            stiffness=0.1))
+    P = sb.plant(model)
+    ctrls = {"H2": sb.h2syn(P).K, "Hinf": sb.hinfsyn(P, backoff=1.05).K}
+    errors: dict = {}
+    serial = mu_analyses(up, ctrls, 0.5, study.analysis, errors, workers=1)
+    with MuPhase(2) as phase:
+        for name, K in ctrls.items():
+            phase.submit(up, {name: K}, 0.5, study.analysis)
+        with pytest.raises(ValueError, match="same uncertain plant"):
+            phase.submit(sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.2)),
+                         {"Ks": ctrls["H2"]}, 0.5, study.analysis)
+        assert phase._tasks == [("rs", "H2"), ("rs", "Hinf"), ("rp", "H2"), ("rp", "Hinf")]
+        pooled = phase.results(errors)
+    assert not errors
+    assert list(pooled[0]) == list(serial[0]) == ["H2", "Hinf"]
+    for name in ctrls:
+        assert serial[0][name].margin == pooled[0][name].margin
+        assert np.array_equal(serial[0][name].upper, pooled[0][name].upper)
+        assert serial[2][name].peak_upper == pooled[2][name].peak_upper
+
+
+def test_the_queue_order_is_by_kind_then_submission():
+    from smartbeam.study.mu_phase import _rank
+
+    tasks = [(("rs1", "beam.E"), "H2"), ("wc", "H2"), ("rp", "H2"), ("rs", "H2"),
+             ("rp", "Hinf"), ("rs", "Hinf"), (("rs1", "beam.E"), "Hinf")]
+    assert sorted(tasks, key=_rank) == [("rs", "H2"), ("rs", "Hinf"), ("rp", "H2"),
+                                        ("rp", "Hinf"), ("wc", "H2"),
+                                        (("rs1", "beam.E"), "H2"),
+                                        (("rs1", "beam.E"), "Hinf")]
+
+
 def test_the_pool_starts_in_the_background_and_closes_cleanly():
     """With a forkserver the workers start in a thread (starting them waits for the
     server's imports, which the caller need not do): the constructor returns with that

@@ -84,3 +84,17 @@ def test_ks_study_fields_validated_and_in_toml():
     with pytest.raises(ConfigError, match="ks.backoff"):
         study_from_dict({"ks": {"backoff": 0.5}})
     assert "[ks]" in example_study_toml()
+
+
+def test_each_design_is_announced_as_it_is_made(setup):
+    """``on_design`` (the study starts a controller's mu-analyses from it) sees every
+    controller once, in design order, with the K and error that the result holds."""
+    study, model, P, weight, d, _ = setup
+    seen = []
+    again = design_controllers(study, P, None, {}, weight,
+                               on_design=lambda name, K, err: seen.append((name, K, err)))
+    assert [name for name, _, _ in seen] == list(again["controllers"]) == list(d["controllers"])
+    assert [name for name, _, _ in seen] == ["none", "DVF", "H2", "Hinf", "Ks"]
+    for name, K, err in seen:
+        assert again["controllers"][name] == (K, err)
+    assert type(again["controllers"]) is dict

@@ -75,7 +75,7 @@ def _weight_text(result) -> tuple[str, float]:
     w = result.study.weights
     hi = float(result.study.analysis.band_rad_s[1])
     try:
-        from ..robust.performance import weight_magnitude
+        from ..systems.weight import weight_magnitude
 
         # the held recipe, so that the report does not build (and import) python-control
         mag = float(weight_magnitude(held_system(result, "weight"))(np.array([hi]))[0])

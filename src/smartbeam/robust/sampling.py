@@ -29,8 +29,8 @@ from ..systems.closed_loop import controller_arrays, stability_tol
 from ..systems.freqresp import Evaluator, balanced_poles
 from ..systems.lft import lft_arrays
 from ..systems.uncertain import UncertainPlant
+from ..systems.weight import weight_magnitude
 from ._svd import svd
-from .performance import weight_magnitude
 
 __all__ = ["SampledRobustness", "sample_robustness"]
 

@@ -78,11 +78,28 @@ def _mu(study, P, up, hinf, ctrls: dict, errors: dict):
     return r, gopt
 
 
-def design_controllers(study, P, up, errors: dict, weight=None) -> dict:
+class _Designed(dict):
+    """The designs so far, ``name -> (K, Failure or None)``; ``on_design(name, K, error)``
+    is called as each one is added."""
+
+    def __init__(self, on_design):
+        super().__init__()
+        self.on_design = on_design
+
+    def __setitem__(self, name, value):
+        super().__setitem__(name, value)
+        if self.on_design is not None:
+            self.on_design(name, *value)
+
+
+def design_controllers(study, P, up, errors: dict, weight=None, on_design=None) -> dict:
     """Design every enabled controller; failures go to ``errors`` and give K = None.
 
-    ``weight``: the study's performance weight w_p (needed by the Ks design)."""
-    ctrls: dict[str, tuple] = {"none": (None, None)}
+    ``weight``: the study's performance weight w_p (needed by the Ks design).
+    ``on_design(name, K, error)``: called as each controller is designed (the study starts
+    its mu-analyses then, while the next one is designed)."""
+    ctrls: dict[str, tuple] = _Designed(on_design)
+    ctrls["none"] = (None, None)
     if study.dvf.enabled:
         ctrls["DVF"] = (dvf_controller(study.dvf.gain, P.nu), None)
     h2 = hinf = None
@@ -107,7 +124,7 @@ def design_controllers(study, P, up, errors: dict, weight=None) -> dict:
     ks = _ks(study, P, weight, ctrls, errors) if study.ks.enabled and weight is not None \
         else None
     mu, gopt = _mu(study, P, up, hinf, ctrls, errors) if study.musyn.enabled else (None, None)
-    return {"controllers": ctrls, "h2": h2, "hinf": hinf, "ks": ks, "musyn": mu,
+    return {"controllers": dict(ctrls), "h2": h2, "hinf": hinf, "ks": ks, "musyn": mu,
             "gamma_opt": gopt, "hinf_plant": hinf_plant}
 
 

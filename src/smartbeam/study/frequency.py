@@ -6,6 +6,7 @@ import numpy as np
 
 from ..systems._ss import as_arrays, transfer_recipe
 from ..systems.freqresp import freqresp
+from ..systems.weight import weight_magnitude
 from .result import SensitivityCurves
 
 __all__ = ["performance_weight", "weight_recipe", "sensitivity_curves", "study_omega"]
@@ -51,8 +52,6 @@ def sensitivity_curves(P, K, weight, study) -> SensitivityCurves:
     T = np.eye(n)[None] - S
     sS = np.linalg.svd(S, compute_uv=False)
     sT = np.linalg.svd(T, compute_uv=False)
-    from ..robust.performance import weight_magnitude  # after the mu tasks are out
-
     wp = weight_magnitude(weight)(omega)
     return SensitivityCurves(omega=omega, S_max=sS[:, 0], S_min=sS[:, -1], T_max=sT[:, 0],
                              T_min=sT[:, -1], inv_weight=1.0 / wp)

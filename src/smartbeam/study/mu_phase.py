@@ -150,7 +150,10 @@ class MuPhase:
     Analyses go to the pool one at a time, when a worker is free (a
     ``ProcessPoolExecutor`` queues one more call than it has workers, and a queued call can
     neither be cancelled nor taken back): workers take the queue from the front, the caller
-    from the back.
+    from the back. :meth:`submit` may be called once per controller, as each is designed:
+    the workers then start on the first controller while the caller designs the next. The
+    queue stays in kind order (every robust-stability analysis before every
+    robust-performance one, as one submission of all the controllers would order them).
 
     With ``workers == 1`` (or inside a daemonic process / Dask worker) nothing runs in the
     background: :meth:`results` computes the analyses in order. The numbers are the same
@@ -172,6 +175,13 @@ class MuPhase:
         self._done_at: dict = {}
         self._t_submit = None
         self._starter = None
+        self._names: list = []
+        self._controllers: dict = {}
+        self._running = 0               # analyses given to the pool and not finished
+        self._ready = False             # the workers have started: analyses may go to them
+        self._context = None            # (up, weight, analysis) of the first submission
+        self.worst_case: dict = {}
+        self.per_parameter: dict = {}
         if self.workers > 1:
             ctx = pool_context()
             forked = ctx.get_start_method() == "forkserver"
@@ -186,9 +196,11 @@ class MuPhase:
             if forked:
                 # starting the workers waits for the forkserver's imports (0.2-0.5 s): in a
                 # thread, while this one builds the model and designs the controllers
-                self._starter = threading.Thread(target=self._warm_all, daemon=True,
+                self._starter = threading.Thread(target=self._start_workers, daemon=True,
                                                  name="smartbeam-mu-pool-start")
                 self._starter.start()
+            else:
+                self._ready = True
 
     def _warm_all(self) -> None:
         """Start (and import) every worker now; a pool that fails to start is left for
@@ -198,6 +210,14 @@ class MuPhase:
                 self._ex.submit(_warm_up)
         except RuntimeError:          # BrokenProcessPool, or shut down
             pass
+
+    def _start_workers(self) -> None:
+        """The background start: the workers, then the analyses queued meanwhile."""
+        self._warm_all()
+        with self._lock:
+            self._ready = True
+        for _ in range(self.workers):
+            self._dispatch()
 
     def _started(self) -> None:
         """Wait for the background start of the workers (if any)."""
@@ -209,40 +229,58 @@ class MuPhase:
                ) -> None:
         """Start robust stability (with sampling) and robust performance of each controller;
         with ``worst_case`` also its worst-case gain (:func:`~smartbeam.wcgain`, in
-        :attr:`worst_case` after :meth:`results`)."""
-        self._tasks = [("rs", n) for n in controllers] + [("rp", n) for n in controllers]
-        self._tasks += [("wc", n) for n in controllers] if worst_case else []
-        self.worst_case = {}
+        :attr:`worst_case` after :meth:`results`).
+
+        May be called again with more controllers (the same ``up``, ``weight`` and
+        ``analysis``): their analyses join the queue in kind order."""
+        if self._context is None:
+            self._start(up, weight, analysis)
+        elif self._context[0] is not up or self._context[2] is not analysis:
+            raise ValueError("MuPhase.submit: every submission must use the same uncertain "
+                             "plant and analysis settings")
+        names = [n for n in controllers if n not in self._controllers]
+        self._controllers.update({n: controllers[n] for n in names})
+        self._names += names
+        new = [("rs", n) for n in names] + [("rp", n) for n in names]
+        new += [("wc", n) for n in names] if worst_case else []
         paths = tuple(getattr(getattr(up, "physical", None), "paths", ()))
         if len(paths) > 1:           # "which parameter matters": each alone, then all
-            self._tasks += [(("rs1", p), n) for n in controllers for p in paths]
-        self._names = list(controllers)
-        self.per_parameter = {}
+            new += [(("rs1", p), n) for n in names for p in paths]
+        self._tasks = sorted(self._tasks + new, key=_rank)     # stable: kind, then order
+        if self._ex is None:
+            return
+        self._arrays.update({n: _arrays(controllers[n]) for n in names})
+        with self._lock:
+            self._queue = sorted(self._queue + new, key=_rank)
+        for _ in range(self.workers):   # (before the workers have started: their start does)
+            self._dispatch()
+
+    def _start(self, up, weight, analysis) -> None:
+        """The first submission: what every analysis shares, and how it runs."""
+        self._context = (up, weight, analysis)
         self._t_submit = time.perf_counter()
         if self._ex is None:
-            self._run = lambda t: _task(t[0], up, controllers[t[1]], weight, analysis)
+            self._run = lambda t: _task(t[0], up, self._controllers[t[1]], weight, analysis)
             return
         # control.StateSpace does not pickle, and a worker must not import python-control
         # (nor matplotlib with it): ship arrays and the uncertain plant's recipe
         parts = up.recipe_parts()
-        arrays = {n: _arrays(K) for n, K in controllers.items()}
+        self._arrays: dict = {}
         weight = _shippable_weight(weight)
         # what a worker computes, for the analyses this process takes back (_steal)
-        self._run = lambda t: _task(t[0], parts, arrays[t[1]], weight, analysis)
-        self._submit_one = lambda t: self._ex.submit(_task, t[0], parts, arrays[t[1]],
+        self._run = lambda t: _task(t[0], parts, self._arrays[t[1]], weight, analysis)
+        self._submit_one = lambda t: self._ex.submit(_task, t[0], parts, self._arrays[t[1]],
                                                      weight, analysis)
-        self._queue = list(self._tasks)
-        self._started()
-        for _ in range(self.workers):
-            self._dispatch()
 
     def _dispatch(self, done_task=None) -> None:
-        """Give the front of the queue to the pool (after ``done_task``, if any, finished).
-        A task the pool refuses (a broken pool) stays queued: :meth:`_steal` runs it here."""
+        """Give the front of the queue to the pool if a worker is free (after ``done_task``,
+        if any, finished). A task the pool refuses (a broken pool) stays queued:
+        :meth:`_steal` runs it here."""
         with self._lock:
             if done_task is not None:
                 self._done_at[done_task] = time.perf_counter()
-            if not self._queue:
+                self._running -= 1
+            if not (self._ready and self._queue) or self._running >= self.workers:
                 return
             t = self._queue[0]
             try:
@@ -251,6 +289,7 @@ class MuPhase:
                 return
             self._queue.pop(0)
             self._futs[t] = f
+            self._running += 1
         f.add_done_callback(lambda _f, t=t: self._dispatch(t))
 
     def results(self, errors: dict, clock=None):
@@ -351,10 +390,19 @@ class MuPhase:
         return False
 
 
+_RANKS = {"rs": 0, "rp": 1, "wc": 2}
+
+
+def _rank(task) -> int:
+    """Queue order of an analysis by kind: robust stability, robust performance, worst-case
+    gain, then each physical parameter alone."""
+    return _RANKS.get(task[0], 3) if isinstance(task[0], str) else 3
+
+
 def _shippable_weight(weight):
     """The weight as picklable arrays (a python-control weight would make every worker import
     python-control, and with it matplotlib); a callable as it is."""
-    from ..robust.performance import weight_parts
+    from ..systems.weight import weight_parts
 
     try:
         kind, W = weight_parts(weight)

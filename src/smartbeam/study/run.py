@@ -271,14 +271,20 @@ def run_study(study: Study | None = None, progress=None, workers: int | None = N
                              voltage_weight=w.voltage_weight, sensor_noise=w.sensor_noise)
         weight = weight_recipe(study, model)
         clock.start("design")
-        designs = design_controllers(study, P, up, errors, weight)
-        outcomes = {name: closed_loop_outcome(name, K, P, err)
-                    for name, (K, err) in designs["controllers"].items()}
-        # DVF on collocated rate sensors is passive: stable for every positive M, D, K, so
-        # mu-analysis is spent on the model-based designs only
-        analysed = {name: _held_K(o) for name, o in outcomes.items()
-                    if _held_K(o) is not None and o.stable and name != "DVF"}
-        mu.submit(up, analysed, weight, study.analysis, worst_case=study.musyn.enabled)
+        outcomes: dict = {}
+
+        def designed(name, K, err):
+            # each controller's mu-analyses start as soon as it exists (the workers run
+            # them while the next controller is designed); DVF on collocated rate sensors
+            # is passive, stable for every positive M, D, K, so mu-analysis is spent on
+            # the model-based designs only
+            o = outcomes[name] = closed_loop_outcome(name, K, P, err)
+            if _held_K(o) is not None and o.stable and name not in ("none", "DVF"):
+                mu.submit(up, {name: _held_K(o)}, weight, study.analysis,
+                          worst_case=study.musyn.enabled)
+
+        designs = design_controllers(study, P, up, errors, weight, on_design=designed)
+        outcomes = {name: outcomes[name] for name in designs["controllers"]}
         # while the mu-analyses run in the workers: what no controller can do, frequency
         # curves, simulations, spillover
         limits = performance_limits(study, P, model)
