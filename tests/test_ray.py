@@ -9,7 +9,7 @@ import pytest
 
 import smartbeam as sb
 from smartbeam.robust._mu_lower import verify_perturbation
-from smartbeam.robust._ray import _first_crossing, _Loop, ray_search
+from smartbeam.robust._ray import _WELL_POSED, _first_crossing, _Loop, _near_singular, ray_search
 from smartbeam.systems._ss import as_arrays
 from smartbeam.systems.freqresp import freqresp
 from smartbeam.systems.lft import lft
@@ -99,3 +99,19 @@ def test_well_posedness_test_is_exact_with_its_shortcut(paper_loop):
     np.testing.assert_array_equal(loop.closed(small),
                                   loop.A + (loop.B * dl[None, :]) @ np.linalg.solve(E, loop.C))
     assert loop.closed(np.array([-1.0 / 0.1, 0.0, 0.0])) is None       # p_M = 0.1
+
+
+@pytest.mark.parametrize("sigma", [0.0, 1e-14, 1e-11, 0.9e-10, 1.1e-10, 1e-9, 1e-4, 0.3])
+def test_near_singular_decides_as_the_svd_does(sigma):
+    """The inverse's Frobenius norm only proves sigma_min >= the threshold; where it cannot,
+    the SVD decides: the same answer as the SVD alone, on matrices with a prescribed
+    sigma_min on both sides of the threshold."""
+    rng = np.random.default_rng(int(sigma * 1e15) % 2**32)
+    for _ in range(5):
+        U, _ = np.linalg.qr(rng.standard_normal((24, 24)))
+        V, _ = np.linalg.qr(rng.standard_normal((24, 24)))
+        s = np.sort(rng.uniform(0.5, 3.0, 24))[::-1]
+        s[-1] = sigma
+        E = (U * s) @ V.T
+        want = np.linalg.svd(E, compute_uv=False)[-1] < _WELL_POSED
+        assert _near_singular(E) == want

@@ -15,6 +15,7 @@ it is restored, so results still travel to worker processes and back.
 from __future__ import annotations
 
 import dataclasses
+from functools import cache
 from types import MappingProxyType
 
 import numpy as np
@@ -22,10 +23,16 @@ import numpy as np
 __all__ = ["freeze", "frozen_value", "thaw", "Frozen"]
 
 
+#: field values that are immutable as they are (most of a result's fields)
+_IMMUTABLE = (float, int, str, bool, type(None), np.float64)
+
+
 def frozen_value(v):
     """``v`` read-only: an ndarray as a read-only view (itself when already read-only), a
     dict (or mapping proxy) as a mapping proxy of a copy with frozen values, a tuple with
     frozen items; anything else as it is."""
+    if type(v) in _IMMUTABLE:
+        return v
     if isinstance(v, np.ndarray):
         if not v.flags.writeable:
             return v
@@ -35,6 +42,11 @@ def frozen_value(v):
     if isinstance(v, dict | MappingProxyType):
         return MappingProxyType({k: frozen_value(x) for k, x in v.items()})
     if type(v) is tuple:
+        try:
+            hash(v)          # hashable: no array, dict or list inside, nothing to freeze
+            return v
+        except TypeError:
+            pass
         new = tuple(frozen_value(x) for x in v)
         return v if all(a is b for a, b in zip(new, v, strict=True)) else new
     return v
@@ -49,8 +61,7 @@ def freeze(obj, *, skip: tuple[str, ...] = ()) -> None:
     made read-only when it is built.
     """
     d = obj.__dict__
-    for f in dataclasses.fields(obj):
-        name = f.name
+    for name in _field_names(type(obj)):
         if name in skip:
             continue
         key = name if name in d else f"_{name}_recipe"
@@ -60,6 +71,13 @@ def freeze(obj, *, skip: tuple[str, ...] = ()) -> None:
         new = frozen_value(v)
         if new is not v:
             d[key] = new          # what object.__setattr__ does, without the descriptor
+
+
+@cache
+def _field_names(cls) -> tuple[str, ...]:
+    """The field names of the dataclass ``cls`` (``dataclasses.fields`` builds its tuple
+    anew on every call; results are frozen by the thousand in a mu sweep)."""
+    return tuple(f.name for f in dataclasses.fields(cls))
 
 
 def thaw(v):

@@ -121,10 +121,30 @@ def to_full(sq: Square, st: UpperState) -> UpperState:
     pd, pf = param_for(sq.kinds, sq.sizes, False), param_for(sq.kinds, sq.sizes, True)
     D, G = pd.mats(st.x)
     x = np.zeros(pf.size)
-    x[:pf.pD] = np.linalg.lstsq(pf.CD, D[pf.rD, pf.cD], rcond=None)[0].real
+    pinv_D, pinv_G = _pinvs(sq.kinds, sq.sizes)
+    x[:pf.pD] = (pinv_D @ D[pf.rD, pf.cD]).real
     if pf.pG:
-        x[pf.pD:] = np.linalg.lstsq(pf.CG, G[pf.rG, pf.cG], rcond=None)[0].real
+        x[pf.pD:] = (pinv_G @ G[pf.rG, pf.cG]).real
     return UpperState(True, x, st.lam, t=st.t)
+
+
+@lru_cache(maxsize=32)
+def _pinvs(kinds: tuple, sizes: tuple):
+    """Pseudo-inverses of the full parametrization's entry maps C_D, C_G (x -> entries):
+    the least-squares parameters of given entries, one product each (a least-squares solve
+    per call cost 6 ms at the paper's 386 parameters). The maps' columns are orthogonal
+    (each parameter sets its own entries), so the pseudo-inverse is C^* scaled by the
+    columns' squared norms, exactly: a diagonal scaling maps to its exact parameters."""
+    pf = param_for(kinds, sizes, True)
+    out = []
+    for C in (pf.CD, pf.CG):
+        H = C.conj().T @ C
+        d = np.real(np.diag(H)).copy()
+        orthogonal = np.array_equal(H, np.diag(np.diag(H))) and (d.size == 0 or d.min() > 0)
+        P = C.conj().T / d[:, None] if orthogonal else np.linalg.pinv(C)
+        P.setflags(write=False)
+        out.append(P)
+    return tuple(out)
 
 
 def _level(par: Param, M, x, lam, b, gap, R2, tol, target2, budget, centered=False,

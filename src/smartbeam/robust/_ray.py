@@ -60,8 +60,7 @@ class _Loop:
         dl = np.asarray(delta, dtype=float)[self.rep]
         E = np.eye(self.n) - self.D * dl[None, :]
         # sigma_min(I - D Delta) >= 1 - |D| max|delta|: the SVD only where that can be small
-        if self.d_norm * float(np.abs(dl).max(initial=0.0)) > 0.5 and \
-                svd(E, compute_uv=False)[-1] < _WELL_POSED:
+        if self.d_norm * float(np.abs(dl).max(initial=0.0)) > 0.5 and _near_singular(E):
             return None
         return self.A + (self.B * dl[None, :]) @ np.linalg.solve(E, self.C)
 
@@ -75,6 +74,19 @@ class _Loop:
         if not Acl.size:
             return -np.inf
         return float(np.linalg.eigvals(Acl).real.max()) + self.tol
+
+
+def _near_singular(E: np.ndarray) -> bool:
+    """sigma_min(E) < :data:`_WELL_POSED`, the SVD only where a cheaper proof fails:
+    sigma_min(E) = 1 / ||E^-1||_2 >= 1 / ||E^-1||_F (an inverse costs a fraction of an SVD,
+    and the loops the ray search meets are far from singular: sigma_min ~ 1e-4 on the
+    paper's)."""
+    try:
+        if np.linalg.norm(np.linalg.inv(E)) * _WELL_POSED < 1.0:
+            return False
+    except np.linalg.LinAlgError:
+        pass
+    return bool(svd(E, compute_uv=False)[-1] < _WELL_POSED)
 
 
 def _first_crossing(loop: _Loop, d, t_hi: float, rtol: float = 1e-12) -> float:
