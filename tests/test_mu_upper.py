@@ -388,3 +388,33 @@ def test_gevp_uses_a_given_start_value_only_for_an_unchanged_start():
     scaled = 3.0 * x0          # normalizing changes it: lam0 = -1 must not be used
     bad = gevp(par, M, scaled, max_newton=60, lam0=-1.0)
     assert bad[0] > 0 and bad[0] == gevp(par, M, scaled, max_newton=60)[0]
+
+
+@settings(max_examples=25, deadline=None)
+@given(kinds=KINDS, seed=st.integers(0, 10**6))
+def test_diagonal_scalings_enter_the_full_parametrization_exactly(kinds, seed):
+    """to_full maps diagonal scalings to the full parameters through the cached
+    pseudo-inverse of the entry map (C^* over its orthogonal columns' squared norms): the
+    same D and G, bit for bit on repeated blocks (each parameter's entries have weights 1 or
+    1/2, exact in binary), to round-off on full blocks (d I_k: an average of k copies), and
+    the pseudo-inverse equal to numpy's to round-off."""
+    from smartbeam.robust._mu_upper import _pinvs
+
+    rng = np.random.default_rng(seed)
+    ks = tuple(k for k, _ in kinds)
+    sq = square_form(as_structure([{"r": sb.RealRepeated, "c": sb.ComplexRepeated}[k](n)
+                                   if k != "f" else sb.ComplexFull(n, n) for k, n in kinds]))
+    pd, pf = param_for(sq.kinds, sq.sizes, False), param_for(sq.kinds, sq.sizes, True)
+    x = np.abs(rng.standard_normal(pd.size)) + 0.5
+    x[pd.pD:] = rng.standard_normal(pd.pG)
+    full = to_full(sq, UpperState(False, x))
+    D0, G0 = pd.mats(x)
+    D1, G1 = pf.mats(full.x)
+    if "f" in ks:
+        assert_allclose(D1, D0, rtol=4 * np.finfo(float).eps, atol=0)
+        assert_allclose(G1, G0, rtol=4 * np.finfo(float).eps, atol=0)
+    else:
+        assert np.array_equal(D0, D1) and np.array_equal(G0, G1)
+    for C, P in zip((pf.CD, pf.CG), _pinvs(sq.kinds, sq.sizes), strict=True):
+        if C.size:
+            assert_allclose(P, np.linalg.pinv(C), atol=1e-14)
