@@ -37,9 +37,11 @@ def test_workers_do_not_change_the_numbers():
     assert s1["H2"].worst_stability == s2["H2"].worst_stability
 
 
-def test_analyses_taken_back_by_the_caller_give_the_workers_numbers():
-    """Analyses no worker has started when the caller asks for the results run in the
-    calling process (it would idle otherwise); the numbers are those of a serial run."""
+def test_analyses_taken_from_the_back_give_the_workers_numbers():
+    """Analyses no worker has started when the caller asks for the results are taken from
+    the back of the queue: by a spare worker (with a forkserver: forked with the analysis
+    modules imported) or else by the calling process (it would idle otherwise); the
+    numbers are those of a serial run either way."""
     study = paper_study()
     model = sb.assemble(sb.paper_beam()).reduced(2)
     up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3,
@@ -53,14 +55,17 @@ def test_analyses_taken_back_by_the_caller_give_the_workers_numbers():
     with MuPhase(2) as phase:
         phase.submit(up, ctrls, 0.5, study.analysis)
         pooled = phase.results(errors)
-        stolen = set(phase._stolen)
+        back, stolen = set(phase._from_back), set(phase._stolen)
         tasks, pooled_tasks = list(phase._tasks), set(phase._futs)
+        spare = phase._spare
     assert not errors
-    # 6 analyses, 2 workers: the pool gets one at a time from the front, this process takes
-    # the rest from the back, so what came back is a suffix of the queue and nothing ran twice
-    assert ("rp", "DVF") in stolen and not stolen & pooled_tasks
-    assert stolen | pooled_tasks == set(tasks)
-    assert set(tasks[len(tasks) - len(stolen):]) == stolen
+    # 6 analyses, 2 workers: the pool gets one at a time from the front, the spare worker
+    # (or this process) takes the rest from the back, so what came from the back is a
+    # suffix of the queue and nothing ran twice
+    assert ("rp", "DVF") in back
+    assert stolen == (set() if spare else back)
+    assert not stolen & pooled_tasks and stolen | pooled_tasks == set(tasks)
+    assert set(tasks[len(tasks) - len(back):]) == back
     for name in ctrls:
         assert serial[0][name].margin == pooled[0][name].margin
         assert np.array_equal(serial[0][name].upper, pooled[0][name].upper)

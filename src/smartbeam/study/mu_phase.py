@@ -168,7 +168,9 @@ class MuPhase:
         self._run = None
         self._futs: dict = {}
         self._queue: list = []          # analyses not yet given to a worker (nor taken back)
-        self._lock = threading.Lock()   # the queue is shared with the pool's result thread
+        # the queue is shared with the pool's result thread (re-entrant: a done callback may
+        # run at once, inside _fill)
+        self._lock = threading.RLock()
         self._submit_one = None
         self._stolen: dict = {}
         self._warned = False            # that the pool broke (warned once)
@@ -179,14 +181,24 @@ class MuPhase:
         self._controllers: dict = {}
         self._running = 0               # analyses given to the pool and not finished
         self._ready = False             # the workers have started: analyses may go to them
+        self._spare = False             # a worker that stands in for the caller (forkserver)
+        self._spare_on = False          # ... once the caller waits for the results
+        self._spare_busy = False
+        self._refused = False           # the pool refused an analysis (broken)
+        self._from_back: list = []      # analyses taken from the back of the queue
+        self._cond = threading.Condition(self._lock)
         self._context = None            # (up, weight, analysis) of the first submission
         self.worst_case: dict = {}
         self.per_parameter: dict = {}
         if self.workers > 1:
             ctx = pool_context()
             forked = ctx.get_start_method() == "forkserver"
+            # with a forkserver one more worker, forked with the analysis modules imported,
+            # takes the caller's place once the caller has done its own work (the caller
+            # would otherwise import them: 0.3 s of CPU); spawned workers import anyway
+            self._spare = forked
             with one_blas_thread():
-                self._ex = ProcessPoolExecutor(self.workers, mp_context=ctx)
+                self._ex = ProcessPoolExecutor(self.workers + int(forked), mp_context=ctx)
                 if forked:
                     from multiprocessing import forkserver
 
@@ -206,7 +218,7 @@ class MuPhase:
         """Start (and import) every worker now; a pool that fails to start is left for
         :meth:`_dispatch` to find broken (the analyses then run in this process)."""
         try:
-            for _ in range(self.workers):
+            for _ in range(self.workers + int(self._spare)):
                 self._ex.submit(_warm_up)
         except RuntimeError:          # BrokenProcessPool, or shut down
             pass
@@ -216,8 +228,7 @@ class MuPhase:
         self._warm_all()
         with self._lock:
             self._ready = True
-        for _ in range(self.workers):
-            self._dispatch()
+            self._fill()
 
     def _started(self) -> None:
         """Wait for the background start of the workers (if any)."""
@@ -252,8 +263,7 @@ class MuPhase:
         self._arrays.update({n: _arrays(controllers[n]) for n in names})
         with self._lock:
             self._queue = sorted(self._queue + new, key=_rank)
-        for _ in range(self.workers):   # (before the workers have started: their start does)
-            self._dispatch()
+            self._fill()                # (before the workers have started: their start does)
 
     def _start(self, up, weight, analysis) -> None:
         """The first submission: what every analysis shares, and how it runs."""
@@ -272,25 +282,42 @@ class MuPhase:
         self._submit_one = lambda t: self._ex.submit(_task, t[0], parts, self._arrays[t[1]],
                                                      weight, analysis)
 
-    def _dispatch(self, done_task=None) -> None:
-        """Give the front of the queue to the pool if a worker is free (after ``done_task``,
-        if any, finished). A task the pool refuses (a broken pool) stays queued:
-        :meth:`_steal` runs it here."""
+    def _done(self, t, spare: bool) -> None:
+        """A pool analysis finished: its worker takes the next one."""
         with self._lock:
-            if done_task is not None:
-                self._done_at[done_task] = time.perf_counter()
+            self._done_at[t] = time.perf_counter()
+            if spare:
+                self._spare_busy = False
+            else:
                 self._running -= 1
-            if not (self._ready and self._queue) or self._running >= self.workers:
-                return
-            t = self._queue[0]
+            self._fill()
+
+    def _fill(self) -> None:
+        """(Lock held.) Give queued analyses to free workers: the front of the queue to the
+        ``workers`` regular ones, the back to the spare once it is on (as the caller took
+        them before: the kinds at the back are the shorter ones). A refused submission (a
+        broken pool) leaves the analysis queued for the caller (:meth:`_value`)."""
+        while self._ready and self._queue and not self._refused:
+            if self._running < self.workers:
+                spare, t = False, self._queue[0]
+            elif self._spare_on and not self._spare_busy:
+                spare, t = True, self._queue[-1]
+            else:
+                break
             try:
                 f = self._submit_one(t)
             except RuntimeError:         # BrokenProcessPool, or shut down
-                return
-            self._queue.pop(0)
+                self._refused = True
+                break
+            self._queue.remove(t)
             self._futs[t] = f
-            self._running += 1
-        f.add_done_callback(lambda _f, t=t: self._dispatch(t))
+            if spare:
+                self._spare_busy = True
+                self._from_back.append(t)
+            else:
+                self._running += 1
+            f.add_done_callback(lambda _f, t=t, sp=spare: self._done(t, sp))
+        self._cond.notify_all()
 
     def results(self, errors: dict, clock=None):
         """``(stability, samples, performance)`` dicts keyed by controller name (values are
@@ -305,7 +332,12 @@ class MuPhase:
         if self._ex is not None:
             if clock is not None:
                 clock.start("robustness")
-            self._steal()
+            if self._spare:
+                with self._lock:
+                    self._spare_on = True
+                    self._fill()
+            else:
+                self._steal()
         for kind, phase in (("rs", "robustness"), ("rp", "performance")):
             if clock is not None:
                 clock.start(phase)
@@ -338,12 +370,24 @@ class MuPhase:
                 if not self._queue:
                     return
                 t = self._queue.pop()
+                self._from_back.append(t)
             self._stolen[t] = self._run(t)
             self._done_at[t] = time.perf_counter()
 
     def _value(self, t):
         if self._ex is None:
             return self._run(t)
+        with self._lock:
+            # queued analyses go to the workers as they free up; one the pool refused
+            # (broken) runs here
+            while t not in self._futs and t not in self._stolen:
+                if self._refused or not self._ready_or_starting():
+                    self._queue.remove(t)
+                    break
+                self._cond.wait(timeout=1.0)
+        if t not in self._futs and t not in self._stolen:
+            self._stolen[t] = self._run(t)
+            self._done_at[t] = time.perf_counter()
         if t not in self._stolen:
             try:
                 return self._futs[t].result()
@@ -353,6 +397,10 @@ class MuPhase:
                 self._broken()
                 self._stolen[t] = self._run(t)
         return self._stolen[t]
+
+    def _ready_or_starting(self) -> bool:
+        """(Lock held.) Whether the workers have started or are starting."""
+        return self._ready or (self._starter is not None and self._starter.is_alive())
 
     def _broken(self) -> None:
         if not self._warned:
