@@ -143,17 +143,20 @@ class MuPhase:
     """The mu phase as a pipeline: worker processes start (and import) at once (with a
     forkserver in a background thread, as starting them waits for the server's imports),
     the analyses are submitted when the controllers exist, the caller does other work
-    meanwhile and collects the results at the end. When it does, it first takes back the
-    analyses no worker has started yet and runs them itself (its core would otherwise idle
-    while the workers finish).
+    meanwhile and collects the results at the end. When it does, the analyses no worker has
+    started yet are taken from the back of the queue, one at a time, by a spare worker (with
+    a forkserver: forked with the analysis modules already imported, where the caller would
+    first import them) or else by the caller itself (its core would otherwise idle while the
+    workers finish).
 
     Analyses go to the pool one at a time, when a worker is free (a
     ``ProcessPoolExecutor`` queues one more call than it has workers, and a queued call can
-    neither be cancelled nor taken back): workers take the queue from the front, the caller
-    from the back. :meth:`submit` may be called once per controller, as each is designed:
-    the workers then start on the first controller while the caller designs the next. The
-    queue stays in kind order (every robust-stability analysis before every
-    robust-performance one, as one submission of all the controllers would order them).
+    neither be cancelled nor taken back): workers take the queue from the front, the spare
+    worker (or the caller) from the back. :meth:`submit` may be called once per controller,
+    as each is designed: the workers then start on the first controller while the caller
+    designs the next. The queue stays in kind order (every robust-stability analysis before
+    every robust-performance one, as one submission of all the controllers would order
+    them).
 
     With ``workers == 1`` (or inside a daemonic process / Dask worker) nothing runs in the
     background: :meth:`results` computes the analyses in order. The numbers are the same
