@@ -223,3 +223,30 @@ def test_lower_bound_uses_power_and_keeps_quality():
         old, _ = lower_bound(M, s, power=False)
         assert new >= 0.995 * old
         _check_delta(M, s, new, d)
+
+
+@settings(max_examples=60, deadline=None)
+@given(seed=st.integers(0, 10**6), start=st.sampled_from([-1.0, -0.3, 0.0, 0.7, 1.0]),
+       scale=st.sampled_from([1e-3, 1.0, 1e3, np.inf]))
+def test_the_real_block_step_is_the_clipped_projected_step(seed, start, scale):
+    """align's real-block update (min/max, the cheap form) equals np.clip of the projected
+    step bit for bit, also where it saturates at +-1 and for a non-finite step."""
+    from smartbeam.robust._lapack import vnorm
+    from smartbeam.robust._mu_power import _Blocks
+
+    rng = np.random.default_rng(seed)
+    s = as_structure([sb.RealRepeated(3), sb.ComplexFull(2, 2), sb.RealRepeated(2)])
+    blocks = _Blocks(s)
+    n = s.delta_shape[0]
+    a = (rng.standard_normal(n) + 1j * rng.standard_normal(n)) * scale
+    z = rng.standard_normal(n) + 1j * rng.standard_normal(n)
+    parts = [start, (np.ones(2) / np.sqrt(2), np.ones(2) / np.sqrt(2)), -start]
+    with np.errstate(invalid="ignore", over="ignore"):
+        out = blocks.align(parts, a, z, step=True)
+        for i in blocks.real:
+            ai, zi = a[blocks.cs[i]], z[blocks.rs[i]]
+            den = vnorm(ai) * vnorm(zi)
+            want = (float(np.clip(parts[i] + np.vdot(zi, ai).real / den, -1.0, 1.0))
+                    if den > 1e-300 else parts[i])
+            assert (np.isnan(want) and np.isnan(out[i])) or out[i] == want
+            assert type(out[i]) is float

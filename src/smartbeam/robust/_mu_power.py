@@ -77,7 +77,9 @@ class _Blocks:
             elif step:
                 den = vnorm(ai) * vnorm(zi)
                 if den > _TINY:
-                    out[i] = float(np.clip(out[i] + np.vdot(zi, ai).real / den, -1.0, 1.0))
+                    # min/max: np.clip's value on a scalar (NaN included) at a seventh
+                    # of its cost (tens of thousands of calls per sweep)
+                    out[i] = float(min(max(out[i] + np.vdot(zi, ai).real / den, -1.0), 1.0))
         return out
 
     def apply(self, parts, x, adjoint: bool = False):
