@@ -101,6 +101,32 @@ def test_controllers_submitted_one_at_a_time_give_the_numbers_of_one_submission(
         assert serial[2][name].peak_upper == pooled[2][name].peak_upper
 
 
+def test_a_pool_that_refuses_analyses_leaves_them_to_the_caller():
+    """Whatever the pool refuses (here every submission raises a TypeError, as an
+    unpicklable argument would) runs in the calling process: no analysis is lost and
+    nothing waits for a worker that never gets it."""
+    study = paper_study()
+    model = sb.assemble(sb.paper_beam()).reduced(2)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(mass=0.1, damping=0.3,
+                                                            stiffness=0.1))
+    K = sb.h2syn(sb.plant(model)).K
+    errors: dict = {}
+    serial = mu_analyses(up, {"H2": K}, 0.5, study.analysis, errors, workers=1)
+
+    def refuse(*args, **kwargs):
+        raise TypeError("cannot pickle")
+
+    with MuPhase(2) as phase:
+        phase._started()
+        phase._ex.submit = refuse
+        phase.submit(up, {"H2": K}, 0.5, study.analysis)
+        pooled = phase.results(errors)
+        assert phase._refused and set(phase._stolen) == set(phase._tasks)
+    assert not errors
+    assert serial[0]["H2"].margin == pooled[0]["H2"].margin
+    assert serial[2]["H2"].peak_upper == pooled[2]["H2"].peak_upper
+
+
 def test_the_queue_order_is_by_kind_then_submission():
     from smartbeam.study.mu_phase import _rank
 

@@ -309,7 +309,9 @@ class MuPhase:
                 break
             try:
                 f = self._submit_one(t)
-            except RuntimeError:         # BrokenProcessPool, or shut down
+            except Exception:            # noqa: BLE001 - BrokenProcessPool, shut down, or any
+                # other refusal (this may run in the pool's result thread, where an error
+                # would be swallowed and the queue stall): the caller runs the rest itself
                 self._refused = True
                 break
             self._queue.remove(t)
