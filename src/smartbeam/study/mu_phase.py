@@ -187,7 +187,8 @@ class MuPhase:
         self._spare = False             # a worker that stands in for the caller (forkserver)
         self._spare_on = False          # ... once the caller waits for the results
         self._spare_busy = False
-        self._refused = False           # the pool refused an analysis (broken)
+        self._refused = False           # the pool refused an analysis (e.g. broken)
+        self._arrays: dict = {}         # controller arrays shipped to the workers
         self._from_back: list = []      # analyses taken from the back of the queue
         self._cond = threading.Condition(self._lock)
         self._context = None            # (up, weight, analysis) of the first submission
@@ -219,7 +220,7 @@ class MuPhase:
 
     def _warm_all(self) -> None:
         """Start (and import) every worker now; a pool that fails to start is left for
-        :meth:`_dispatch` to find broken (the analyses then run in this process)."""
+        :meth:`_fill` to find refusing (the analyses then run in this process)."""
         try:
             for _ in range(self.workers + int(self._spare)):
                 self._ex.submit(_warm_up)
@@ -278,7 +279,6 @@ class MuPhase:
         # control.StateSpace does not pickle, and a worker must not import python-control
         # (nor matplotlib with it): ship arrays and the uncertain plant's recipe
         parts = up.recipe_parts()
-        self._arrays: dict = {}
         weight = _shippable_weight(weight)
         # what a worker computes, for the analyses this process takes back (_steal)
         self._run = lambda t: _task(t[0], parts, self._arrays[t[1]], weight, analysis)
@@ -299,7 +299,8 @@ class MuPhase:
         """(Lock held.) Give queued analyses to free workers: the front of the queue to the
         ``workers`` regular ones, the back to the spare once it is on (as the caller took
         them before: the kinds at the back are the shorter ones). A refused submission (a
-        broken pool) leaves the analysis queued for the caller (:meth:`_value`)."""
+        broken pool, or any error) leaves the analysis queued for the caller
+        (:meth:`_value`)."""
         while self._ready and self._queue and not self._refused:
             if self._running < self.workers:
                 spare, t = False, self._queue[0]
@@ -376,32 +377,38 @@ class MuPhase:
                     return
                 t = self._queue.pop()
                 self._from_back.append(t)
-            self._stolen[t] = self._run(t)
-            self._done_at[t] = time.perf_counter()
+            self._run_here(t)
+
+    def _run_here(self, t):
+        """Run analysis ``t`` in this process (the same call a worker makes)."""
+        v = self._stolen[t] = self._run(t)
+        self._done_at[t] = time.perf_counter()
+        return v
 
     def _value(self, t):
         if self._ex is None:
             return self._run(t)
+        here = False
         with self._lock:
-            # queued analyses go to the workers as they free up; one the pool refused
-            # (broken) runs here
+            # queued analyses go to the workers as they free up; one the pool refused runs
+            # here (outside the lock: the pool's callbacks need it meanwhile)
             while t not in self._futs and t not in self._stolen:
                 if self._refused or not self._ready_or_starting():
                     self._queue.remove(t)
+                    here = True
                     break
                 self._cond.wait(timeout=1.0)
-        if t not in self._futs and t not in self._stolen:
-            self._stolen[t] = self._run(t)
-            self._done_at[t] = time.perf_counter()
-        if t not in self._stolen:
-            try:
-                return self._futs[t].result()
-            except BrokenProcessPool:
-                # a worker died (e.g. it re-ran a calling script that lacks the
-                # ``if __name__ == "__main__":`` guard): the same call, here
-                self._broken()
-                self._stolen[t] = self._run(t)
-        return self._stolen[t]
+        if here:
+            return self._run_here(t)
+        if t in self._stolen:
+            return self._stolen[t]
+        try:
+            return self._futs[t].result()
+        except BrokenProcessPool:
+            # a worker died (e.g. it re-ran a calling script that lacks the
+            # ``if __name__ == "__main__":`` guard): the same call, here
+            self._broken()
+            return self._run_here(t)
 
     def _ready_or_starting(self) -> bool:
         """(Lock held.) Whether the workers have started or are starting."""
@@ -449,7 +456,7 @@ _RANKS = {"rs": 0, "rp": 1, "wc": 2}
 def _rank(task) -> int:
     """Queue order of an analysis by kind: robust stability, robust performance, worst-case
     gain, then each physical parameter alone."""
-    return _RANKS.get(task[0], 3) if isinstance(task[0], str) else 3
+    return _RANKS[task[0]] if isinstance(task[0], str) else 3
 
 
 def _shippable_weight(weight):
