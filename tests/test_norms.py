@@ -380,3 +380,23 @@ def test_non_minimal_copies_of_own_modes_leave_the_norm_unchanged(sys, seed):
     n3, w3 = sb.hinfnorm(big, rtol=1e-8)
     assert_allclose(n3, n, rtol=1e-6)
     assert_allclose(grid_peak(big, [w3]), n3, rtol=1e-6)
+
+
+@settings(max_examples=40, deadline=None)
+@given(st.integers(0, 2**32 - 1), st.integers(1, 40))
+def test_mirror_pairing_matches_a_kd_tree_query(seed, n):
+    """The Hamiltonian's eigenvalue pairing (all pairwise distances) flags the same
+    eigenvalues as a nearest-neighbour query of scipy.spatial's k-d tree."""
+    from scipy.spatial import cKDTree
+
+    from smartbeam.systems.norms import _PAIR_RTOL, _unpaired
+
+    rng = np.random.default_rng(seed)
+    z = rng.normal(size=n) + 1j * rng.normal(size=n)
+    mirror = -z.conj() * (1 + 0.3 * rng.normal(size=n) * (rng.random(n) < 0.5))
+    mu = np.concatenate([z, mirror[rng.random(n) < 0.8]])
+    idx = np.flatnonzero(rng.random(mu.size) < 0.7)
+    pts = np.column_stack([mu.real, mu.imag])
+    d, j = cKDTree(pts).query(np.column_stack([-mu.real[idx], mu.imag[idx]]), k=2)
+    d = np.where(j[:, 0] == idx, d[:, 1], d[:, 0])
+    np.testing.assert_array_equal(_unpaired(mu, idx), d > _PAIR_RTOL * np.abs(mu.real[idx]))

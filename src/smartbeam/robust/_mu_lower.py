@@ -29,7 +29,6 @@ import time
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.optimize import minimize
 
 from ..systems.blocks import ComplexFull, RealRepeated, Structure
 from ._mu_power import inverse_iteration, power_search, verify_perturbation
@@ -258,6 +257,10 @@ def _seed_points(M, Q, n_eigs: int = 2):
 
 
 def local_search(prob: Problem, delta0: np.ndarray, maxiter: int):
+    # imported here: scipy.optimize costs ~0.2 s of imports, which a process that only
+    # unpickles mu results (the study's parent) need not pay; the pool's workers preload it
+    from scipy.optimize import minimize
+
     p0 = prob.par.from_delta(delta0)
     t0 = max(prob.s.delta_norm(prob.par.delta(p0)), 1e-12)
     z0 = np.concatenate([[t0], p0])

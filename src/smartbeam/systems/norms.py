@@ -145,13 +145,14 @@ def _hamiltonian(A, B, C, D, g) -> np.ndarray:
 
 def _unpaired(mu, idx) -> np.ndarray:
     """Mask over ``idx``: eigenvalues ``mu[idx]`` whose mirror image ``-conj(mu)`` has no
-    other computed eigenvalue within half the distance to the axis, ``|Re mu| / 2``."""
-    from scipy.spatial import cKDTree  # here: scipy.spatial costs ~80 ms to import
+    other computed eigenvalue within half the distance to the axis, ``|Re mu| / 2``.
 
-    pts = np.column_stack([mu.real, mu.imag])
-    d, j = cKDTree(pts).query(np.column_stack([-mu.real[idx], mu.imag[idx]]), k=2)
-    d = np.where(j[:, 0] == idx, d[:, 1], d[:, 0])   # the nearest one other than mu itself
-    return d > _PAIR_RTOL * np.abs(mu.real[idx])
+    All pairwise distances at once (a Hamiltonian has a few hundred eigenvalues at most
+    here: cheaper than importing a k-d tree, ~0.1 s)."""
+    mirror = -mu.real[idx] + 1j * mu.imag[idx]
+    d = np.abs(mu[None, :] - mirror[:, None])
+    d[np.arange(len(idx)), idx] = np.inf                # the nearest one other than mu itself
+    return d.min(axis=1) > _PAIR_RTOL * np.abs(mu.real[idx])
 
 
 def _imaginary_frequencies(H) -> np.ndarray:
