@@ -144,6 +144,21 @@ def test_run_command_imports_no_validation_or_spatial_library():
     assert flags.split() == ["False", "False"]
 
 
+def test_mu_result_modules_import_no_optimizer():
+    """The modules a study's caller imports to unpickle the mu results (and to compute the
+    controllers' H-infinity norms) import neither scipy.optimize nor scipy.spatial (~0.2 s
+    of CPU on a 2-core machine that the mu workers need); the workers preload them."""
+    (flags,) = _run("import sys, importlib\n"
+                    "from smartbeam._pool import ANALYSIS_MODULES, WORKER_MODULES\n"
+                    "for m in ANALYSIS_MODULES: importlib.import_module(m)\n"
+                    "import numpy as np, smartbeam as sb\n"
+                    "A = np.array([[0.0, 1.0], [-1.0, -0.02]])\n"
+                    "sb.hinfnorm((A, [[0.0], [1.0]], [[1.0, 0.0]], [[0.0]]))\n"
+                    "print('scipy.optimize' in sys.modules, 'scipy.spatial' in sys.modules,"
+                    " 'scipy.optimize' in WORKER_MODULES)")
+    assert flags.split() == ["False", "False", "True"]
+
+
 def test_the_study_hands_out_its_analyses_before_importing_them():
     """The caller of a study imports the mu-analysis modules only after the workers have
     their tasks (the import would delay them); the workers have them preloaded."""

@@ -22,7 +22,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.optimize import least_squares
 
 from ._lsq import bounded_lm
 
@@ -208,6 +207,9 @@ def fit_magnitude_sections(omega, d, weight, base: ScalingFit, *, max_sections: 
     started at the largest residual as a notch or a peak, all parameters optimized jointly
     (bounded evaluations). Used by D-G-K, whose D scalings dip sharply at lightly damped
     modes; the result is ``base`` unless the error drops below 0.999 of it."""
+    from scipy.optimize import least_squares  # here: a module-level import would cost
+    # every process that unpickles a worst-case gain (wcgain imports this module) ~0.2 s
+
     w = np.asarray(omega, float).ravel()
     target = np.log(np.asarray(d, float).ravel())
     wt = np.maximum(np.asarray(weight, float), 0)

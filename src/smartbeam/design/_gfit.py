@@ -35,7 +35,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.linalg as sla
-from scipy.optimize import least_squares
 
 from ._dfit import section_system, series
 
@@ -113,6 +112,8 @@ def fit_odd(omega, h, weight, beta: float, *, max_order: int = 2, tol: float = 0
             max_nfev: int = 100) -> GFit:
     """Fit the odd function ``h`` (given on ``omega``; omega = 0 is ignored) by
     :class:`GFit` (module notes)."""
+    from scipy.optimize import least_squares  # here: as in _dfit (import cost)
+
     w = np.asarray(omega, float).ravel()
     keep = w > 0                     # h(0) is not constrained by oddness: not fitted
     w = w[keep]
