@@ -2,13 +2,14 @@
 the default BLAS setting and with OPENBLAS_NUM_THREADS=1 side by side.
 
 Every run is a fresh subprocess under a timeout (reported as "did not finish"), so import
-and start-up costs count as a user pays them. Prints the median over --repeat runs of the
-wall time and of each phase: for `smartbeam run` the study phases from summary.json's
-timings_s (the mu phases run in worker processes while the simulations run, so they
-overlap) and "outputs" = wall - study total (start-up, figures, report, files); for
-README's example the steps of the example. Budgets (issue 12, 2 cores): `smartbeam run`
-< 20 s (target 10 s), `--format json` < 8 s (target 3 s), README's example up to h2syn
-< 1.5 s.
+and start-up costs count as a user pays them: with the environment of a newcomer, who sets
+no thread variables and does not disable Python's bytecode cache. Prints the median over
+--repeat runs of the wall time and of each phase: for `smartbeam run` the study phases
+from summary.json's timings_s (the mu phases run in worker processes while the simulations
+run, so they overlap) and "outputs" = wall - study total (start-up, figures, report,
+files); for README's example the steps of the example. Budgets (issue 12, 2 cores):
+`smartbeam run` < 20 s (target 10 s), `--format json` < 8 s (target 3 s), README's example
+up to h2syn < 1.5 s.
 
     python benchmarks/bench_run.py [--repeat 3] [--timeout 600]
 """
@@ -27,6 +28,10 @@ from pathlib import Path
 
 THREAD_VARS = ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS",
                "SMARTBEAM_BLAS_THREADS")
+#: also unset in the runs: a newcomer does not set them, and with them every process (the
+#: CLI's and the mu pool's forkserver) compiles the package's ~80 modules again at every
+#: start (~0.3 s of CPU each) instead of loading the bytecode cached by the first run
+BYTECODE_VARS = ("PYTHONDONTWRITEBYTECODE", "PYTHONPYCACHEPREFIX")
 
 README = r"""
 import json, time
@@ -51,7 +56,7 @@ print(json.dumps(t))
 
 
 def _env(one_thread: bool) -> dict:
-    env = {k: v for k, v in os.environ.items() if k not in THREAD_VARS}
+    env = {k: v for k, v in os.environ.items() if k not in THREAD_VARS + BYTECODE_VARS}
     if one_thread:
         env["OPENBLAS_NUM_THREADS"] = "1"
     return env
@@ -108,7 +113,8 @@ def main():
                ("smartbeam run --format json", lambda t: _cli_once("json", t, a.timeout), 8.0),
                ("README example", lambda t: _readme_once(t, a.timeout), None))
     print(f"median of {a.repeat} fresh processes; 'default' = no thread variables set, "
-          "'1 thread' = OPENBLAS_NUM_THREADS=1")
+          "'1 thread' = OPENBLAS_NUM_THREADS=1; " + ", ".join(BYTECODE_VARS)
+          + " unset (bytecode cached after the first run, as for a newcomer)")
     for label, run, budget in configs:
         # interleave the two settings so that machine load hits both alike
         runs = {False: [], True: []}
