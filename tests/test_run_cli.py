@@ -110,3 +110,57 @@ def test_ctrl_c_leaves_no_partial_outdir(tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 130, err
     assert list(tmp_path.iterdir()) == []
+
+
+def _marked_processes(marker: str) -> list[int]:
+    """PIDs of the live processes whose environment holds ``marker`` (a run's descendants:
+    the forkserver and the workers inherit the command's environment)."""
+    found = []
+    for d in os.listdir("/proc"):
+        if not d.isdigit():
+            continue
+        try:
+            with open(f"/proc/{d}/environ", "rb") as f:
+                if marker.encode() in f.read():
+                    found.append(int(d))
+        except OSError:
+            continue
+    return found
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="reads /proc")
+@pytest.mark.parametrize("when", ["start", "mu", "figures"])
+def test_sigterm_cleans_up_like_ctrl_c(tmp_path, when):
+    """SIGTERM to the command alone (a job scheduler's or an IDE's stop button): exit 143, one
+    line on stderr, no partial OUTDIR, and no worker process outlives it, whether it lands
+    while the study starts, while the mu workers run or while forked workers render figures."""
+    out, marker = tmp_path / "never", f"SMARTBEAM_TEST_RUN={os.getpid()}-{when}"
+    key, value = marker.split("=")
+    env = {**os.environ, "PYTHONWARNINGS": "ignore", key: value}
+    proc = subprocess.Popen([sys.executable, "-m", "smartbeam.cli", "run", "-o", str(out),
+                             "--quiet"], cwd=tmp_path, env=env, stderr=subprocess.PIPE)
+    deadline = time.monotonic() + 120
+
+    def partial():
+        return [p for p in tmp_path.iterdir() if p.name.startswith(".never.partial-")]
+
+    def ready():
+        if when == "figures":
+            return any((p / "figures").is_dir() for p in partial())
+        return bool(partial()) and (when == "start" or len(_marked_processes(marker)) > 3)
+
+    while not ready():
+        assert proc.poll() is None and time.monotonic() < deadline
+        time.sleep(0.05)
+    proc.send_signal(signal.SIGTERM)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert err.decode().strip().splitlines() == ["smartbeam: terminated"]
+    assert list(tmp_path.iterdir()) == []
+    deadline = time.monotonic() + 15
+    while _marked_processes(marker) and time.monotonic() < deadline:
+        time.sleep(0.1)
+    left = _marked_processes(marker)
+    for pid in left:
+        os.kill(pid, signal.SIGKILL)
+    assert left == []

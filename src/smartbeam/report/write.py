@@ -7,6 +7,7 @@ whatever folder it is given, so a caller that wants atomicity passes the tempora
 from __future__ import annotations
 
 import multiprocessing as mp
+import signal
 import time
 from pathlib import Path
 
@@ -48,6 +49,12 @@ def _render_one(i: int) -> bytes:
     return figure_png(_PENDING[i].figure)
 
 
+def _default_sigterm() -> None:
+    """A forked renderer dies quietly of SIGTERM (the pool's way of stopping it) instead of
+    inheriting the command's handler, which raises to clean up the command's output."""
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _render(entries):
     """PNG bytes of each entry's figure, in order: rendered by forked worker processes (they
     inherit the figures, nothing is pickled but the bytes) when the platform forks and this
@@ -58,7 +65,7 @@ def _render(entries):
         return [figure_png(e.figure) for e in entries]
     _PENDING = list(entries)
     try:
-        with mp.get_context("fork").Pool(n) as pool:
+        with mp.get_context("fork").Pool(n, initializer=_default_sigterm) as pool:
             return pool.map(_render_one, range(len(entries)), chunksize=1)
     finally:
         _PENDING = []
