@@ -136,6 +136,40 @@ def test_ill_posed_loop_is_reported():
         sb.lft(P, 1.0)
 
 
+@pytest.mark.parametrize("gain", [1e6, 1e7, 1e9])
+def test_high_gain_loop_on_a_strictly_proper_channel_is_well_posed(gain):
+    """I - D22 K = I whatever the gain when D22 = 0: the loop closes (the well-posedness
+    test used to read the condition number of the whole loop matrix, ~gain^2) to the
+    textbook formulas A + B2 K C2, B1 + B2 K D21, C1 + D12 K C2, D11 + D12 K D21, and as
+    python-control closes it where it accepts the loop (its own test refuses 1e9)."""
+    rng = np.random.default_rng(7)
+    n = 3
+    A = -np.eye(n) + 0.1 * rng.standard_normal((n, n))
+    B, C = rng.standard_normal((n, 2)), rng.standard_normal((2, n))
+    D = np.array([[0.3, 0.7], [0.2, 0.0]])                       # D22 = 0
+    K = np.array([[-gain]])
+    cl = sb.lft(ct.ss(A, B, C, D), K)
+    exact = (A + B[:, 1:] @ K @ C[1:], B[:, :1] + B[:, 1:] @ K @ D[1:, :1],
+             C[:1] + D[:1, 1:] @ K @ C[1:], D[:1, :1] + D[:1, 1:] @ K @ D[1:, :1])
+    for a, b in zip((cl.A, cl.B, cl.C, cl.D), exact, strict=True):
+        assert_allclose(a, b, rtol=1e-15, atol=0)
+    if gain < 1e8:
+        ref = ct.ss(A, B, C, D).lft(ct.ss([], [], [], K), 1, 1)
+        assert_allclose(cl.A, ref.A, rtol=1e-12)
+
+
+@given(st.integers(0, 2**32 - 1))
+def test_loop_with_feedthrough_both_ways_matches_python_control(seed):
+    """D22 and the controller's D both nonzero (the Schur-complement solve of the loop)."""
+    rng = np.random.default_rng(seed)
+    P = _random_ss(rng, 3, 3, 3)
+    K = _random_ss(rng, 2, 1, 1)
+    cl = sb.lft(P, K)
+    ref = P.lft(K, 1, 1)
+    w = np.logspace(-1, 2, 7)
+    assert_allclose(_resp(cl, w), _resp(ref, w), rtol=1e-9, atol=1e-12)
+
+
 def test_complex_matrix_cannot_close_a_state_space_system():
     P = ct.ss([[-1.0]], [[1.0, 1.0]], [[1.0], [1.0]], [[0.0, 0.0], [0.0, 0.0]])
     with pytest.raises(ConfigError, match="real matrix"):

@@ -105,16 +105,29 @@ def _blkdiag(a, b):
     return out
 
 
+def _loop_solve(E, D12, D21, R):
+    """Z^-1 R for Z = [[I, -D12], [-D21, I]] by its Schur complement E = I - D12 D21: with
+    R = [c; d], the top rows a = E^-1 (c + D12 d), the bottom ones d + D21 a (exact when D12
+    is zero, as for a strictly proper plant channel)."""
+    ny = E.shape[0]
+    c, d = R[:ny], R[ny:]
+    rhs = c + D12 @ d
+    a = np.linalg.solve(E, rhs) if ny and D12.any() else rhs
+    return np.vstack([a, d + D21 @ a])
+
+
 def _star_arrays(s1: _Sys, s2: _Sys, ny: int, nu: int):
     """Closed-form star product of two realizations (see module notes)."""
     m1, p1, p2 = s1.nin - nu, s1.nout - ny, s2.nout - nu
     D1, D2 = s1.D, s2.D
     # loop signals e1 (ny, out of P1) and e2 (nu, out of P2):
     #   e1 = C1l x1 + D1la w1 + D1lb e2,   e2 = C2l x2 + D2ll e1 + D2la w2
-    Z = np.eye(ny + nu, dtype=np.result_type(D1, D2))
-    Z[:ny, ny:] = -D1[p1:, m1:]
-    Z[ny:, :ny] = -D2[:nu, :ny]
-    if Z.size and np.linalg.cond(Z) > _COND_MAX:
+    # i.e. Z [e1; e2] = rhs with Z = [[I, -D1lb], [-D2ll, I]]; Z is invertible iff its Schur
+    # complement E = I - D1lb D2ll is, which is what well-posedness means (Z's own condition
+    # number grows with the square of a large controller gain even when E = I)
+    D12, D21 = D1[p1:, m1:], D2[:nu, :ny]
+    E = np.eye(ny, dtype=np.result_type(D1, D2)) - D12 @ D21
+    if E.size and np.linalg.cond(E) > _COND_MAX:
         raise AssumptionError(
             "the interconnection is not well posed: I - D1_22 D2_11 is singular (the two "
             "systems' direct feedthroughs form an algebraic loop with gain 1); change the "
@@ -125,8 +138,7 @@ def _star_arrays(s1: _Sys, s2: _Sys, ny: int, nu: int):
                    [s2.B[:, :ny], np.zeros((s2.A.shape[0], nu))]])
     De = np.block([[np.zeros((p1, ny)), D1[:p1, m1:]],
                    [D2[nu:, :ny], np.zeros((p2, nu))]])
-    ZC = np.linalg.solve(Z, Cl) if Z.size else Cl
-    ZD = np.linalg.solve(Z, Dl) if Z.size else Dl
+    ZC, ZD = _loop_solve(E, D12, D21, Cl), _loop_solve(E, D12, D21, Dl)
     A = _blkdiag(s1.A, s2.A) + Bl @ ZC
     B = _blkdiag(s1.B[:, :m1], s2.B[:, ny:]) + Bl @ ZD
     C = _blkdiag(s1.C[:p1], s2.C[nu:]) + De @ ZC
