@@ -7,7 +7,7 @@ from hypothesis import strategies as st
 from numpy.testing import assert_allclose
 
 import smartbeam as sb
-from smartbeam.errors import AssumptionError
+from smartbeam.errors import AssumptionError, ConfigError
 
 control = pytest.importorskip("control")
 
@@ -191,3 +191,12 @@ def test_stiff_beam_uses_modal_coordinates_and_returns_plant_coordinates():
     # and the same optimum as slycot's SB10HD, judged on its own closed loop
     cl = P.sys.lft(control.h2syn(P.sys, P.ny, P.nu), P.nu, P.ny)
     assert_allclose(r.norm, sb.h2norm(cl), rtol=1e-6)
+
+
+@pytest.mark.parametrize("rtol", [-1, 0, 0.0, 1.0, "a", None, float("nan")])
+def test_bad_rtol_is_a_config_error_naming_it(rtol):
+    """As for hinfsyn: a ConfigError that names rtol, before any work (a negative rtol used
+    to surface as a failed certificate, a string as a TypeError)."""
+    P = sb.plant(sb.assemble(sb.paper_beam(n_elements=2)))
+    with pytest.raises(ConfigError, match="rtol"):
+        sb.h2syn(P, rtol=rtol)

@@ -57,6 +57,33 @@ def test_sensitivity_and_complementary_sensitivity_add_to_identity():
     assert np.all(c.T_max <= 1 + c.S_max + 1e-9)
 
 
+def test_sensitivity_is_the_pointwise_inverse_and_finite_on_an_undamped_plant():
+    """S from the closed loop equals (I - G(jw) K(jw))^-1 computed pointwise (H-infinity
+    controller, with feedthrough), and stays finite on an undamped plant, whose G is
+    infinite at the grid points placed on its modes (it used to stop the study)."""
+    from dataclasses import replace
+
+    from smartbeam.study.frequency import study_omega
+
+    study = paper_study()
+    model = sb.assemble(study.beam)
+    P = sb.plant(model)
+    K = sb.hinfsyn(P, backoff=1.05).K
+    c = sensitivity_curves(P, K, performance_weight(study, model), study)
+    w = study_omega(study, model)
+    G = sb.freqresp(P.sys[P.nz:, P.nw:], w)
+    Kf = sb.freqresp(K, w)
+    S = np.linalg.inv(np.eye(P.ny)[None] - np.einsum("ijw,jkw->wik", G, Kf))
+    np.testing.assert_allclose(c.S_max, np.linalg.svd(S, compute_uv=False)[:, 0],
+                               rtol=1e-8)
+    undamped = replace(study.beam, damping=replace(study.beam.damping, ratios=(0.0, 0.0)))
+    m0 = sb.assemble(undamped)
+    P0 = sb.plant(m0)
+    c0 = sensitivity_curves(P0, dvf_controller(20.0, P0.nu),
+                            performance_weight(study, m0), study)
+    assert np.all(np.isfinite(c0.S_max)) and np.all(c0.S_max <= 1 + 1e-9)   # passive DVF
+
+
 def test_assumptions_are_generated_from_the_study():
     from dataclasses import replace
 

@@ -39,7 +39,7 @@ from .._summary_repr import (
     system_text,
 )
 from .._threads import with_blas_threads
-from ..errors import AssumptionError, ConvergenceError
+from ..errors import AssumptionError, ConfigError, ConvergenceError
 from ..systems._ss import lazy_statespace, partition
 from ..systems.norms import h2norm
 from . import _normalize as norm_
@@ -135,7 +135,7 @@ def h2syn(P, nmeas=None, ncon=None, *, rtol=1e-5) -> H2Result:
     rtol : float
         Required agreement of ``norm`` (formula) and ``achieved`` (recomputed); on a
         100-element beam (400 states, modal frequencies from 14 to 1e7 rad/s) the two agree
-        to ~1e-6 only, hence the default 1e-5.
+        to ~1e-6 only, hence the default 1e-5. A number in [1e-12, 0.5].
 
     Returns
     -------
@@ -169,6 +169,8 @@ def h2syn(P, nmeas=None, ncon=None, *, rtol=1e-5) -> H2Result:
     Doyle, Glover, Khargonekar & Francis, IEEE TAC 34 (1989); Zhou, Doyle & Glover, Robust
     and Optimal Control (1996), ch. 14.
     """
+    if not (isinstance(rtol, int | float) and 1e-12 <= rtol <= 0.5):
+        raise ConfigError("rtol", rtol, "must be a number in [1e-12, 0.5]")
     _, blocks = partition(P, nmeas, ncon)
     p = norm_.Parts.of(blocks)
     nmeas, ncon = p.C2.shape[0], p.B2.shape[1]
