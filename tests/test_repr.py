@@ -78,6 +78,8 @@ def test_stability_margin(margin):
                  _g(margin.critical_frequency), "(verified)", "stiffness", "rad/s",
                  f"array({margin.upper.size},) peak")
     assert "robustly stable" in text.splitlines()[0]
+    # sigma_peak is the unstructured bound, not a frequency
+    assert f"max sigma_max, is {_g(margin.sigma_peak)}" in " ".join(text.split())
 
 
 def test_robust_performance(perf):
@@ -89,6 +91,26 @@ def test_sampled_robustness(up, hinf, margin):
     s = sb.sample_robustness(up, hinf.K, n=12, margin=margin)
     check(s, f"{s.n_unstable} of 12 samples unstable", "deltas: ", "array(12, 3)",
           "consistent = True")
+
+
+def test_sampled_robustness_without_performance_counts_nan_and_inf(up, hinf, margin):
+    """performance=False: NaN for the stable samples, inf for the unstable ones; the summary
+    counts both kinds (it used to print "all inf") and says performance was not computed."""
+    s = sb.sample_robustness(up, hinf.K, n=40, seed=1, box=1.5 * margin.margin[1],
+                             performance=False)
+    n_nan, n_inf = int(np.isnan(s.performance).sum()), int(np.isinf(s.performance).sum())
+    assert n_nan and n_inf
+    check(s, f"no finite value ({n_nan} NaN, {n_inf} inf)")
+    assert "not computed (performance=False)" in " ".join(repr(s).split())
+
+
+def test_array_text_names_each_kind_of_non_finite_value():
+    from smartbeam._summary_repr import array_text
+
+    assert array_text(np.array([np.nan, np.inf, np.inf])) == "array(3,) no finite value " \
+        "(1 NaN, 2 inf)"
+    assert array_text(np.full(2, np.nan)) == "array(2,) all NaN"
+    assert array_text(np.array([1.0, -np.inf, 2.0]), mode="max") == "array(3,) max 2 (1 -inf)"
 
 
 def test_mu_bounds():

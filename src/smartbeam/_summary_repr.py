@@ -64,6 +64,12 @@ def _shape(a) -> str:
     return "array(" + ", ".join(str(n) for n in a.shape) + ("," if a.ndim == 1 else "") + ")"
 
 
+def _nonfinite(vals) -> list[str]:
+    """``["197 NaN", "3 inf"]``: the counts of each kind of non-finite value."""
+    counts = (("NaN", np.isnan(vals)), ("inf", np.isposinf(vals)), ("-inf", np.isneginf(vals)))
+    return [f"{int(m.sum())} {name}" for name, m in counts if m.any()]
+
+
 def array_text(a, at=None, unit: str = "", at_unit: str = "rad/s", mode: str = "abs") -> str:
     """``array(412,) peak 0.3196 at 1234 rad/s``: shape and peak, never the contents.
 
@@ -96,8 +102,10 @@ def array_text(a, at=None, unit: str = "", at_unit: str = "rad/s", mode: str = "
     vals = np.abs(arr) if (mode == "abs" or arr.dtype.kind == "c") else arr.real
     finite = np.isfinite(vals)
     if not finite.any():
-        return f"{head} all {num(vals.flat[0])}"
-    extra = f" ({int((~finite).sum())} non-finite)" if not finite.all() else ""
+        kinds = _nonfinite(vals)
+        return f"{head} all {kinds[0].split()[1]}" if len(kinds) == 1 else \
+            f"{head} no finite value ({', '.join(kinds)})"
+    extra = f" ({', '.join(_nonfinite(vals))})" if not finite.all() else ""
     if mode == "range":
         return f"{head} {num(vals[finite].min())} .. {num(vals[finite].max())}{u}{extra}"
     flat = np.where(finite, vals, -np.inf).ravel()

@@ -159,7 +159,8 @@ class StabilityMargin(SummaryRepr, Frozen):
             text += "; no destabilizing perturbation was found (mu lower bound 0)"
         s.text(text + ".")
         s.row("mu peak", f"upper {num(self.peak_upper)}, lower {num(self.peak_lower)} at "
-                         f"{num(self.peak_frequency)} rad/s; sigma_max {num(self.sigma_peak)}")
+                         f"{num(self.peak_frequency)} rad/s (the unstructured bound, "
+                         f"max sigma_max, is {num(self.sigma_peak)}{self._sigma_at()})")
         s.row("omega", array_text(self.omega, mode="range", unit="rad/s"))
         for name in ("upper", "lower", "sigma_max"):
             s.row(name, array_text(getattr(self, name), self.omega))
@@ -172,6 +173,17 @@ class StabilityMargin(SummaryRepr, Frozen):
         notes_rows(s, self.notes)
         s.row("elapsed", f"{self.elapsed:.3g} s")
         return s
+
+    def _sigma_at(self) -> str:
+        """`` at 6617 rad/s``: where the sigma_max curve reaches ``sigma_peak`` ("" when it
+        does not, e.g. without a curve)."""
+        sig = np.asarray(self.sigma_max, float)
+        if sig.size == 0 or sig.shape != np.shape(self.omega) or not np.isfinite(sig).any():
+            return ""
+        k = int(np.nanargmax(sig))
+        if not np.isclose(sig[k], self.sigma_peak, rtol=1e-12, atol=0):
+            return ""
+        return f" at {num(float(np.asarray(self.omega)[k]))} rad/s"
 
 
 def _block_values(up: UncertainPlant, delta: np.ndarray) -> dict[str, float]:

@@ -103,7 +103,12 @@ class SampledRobustness(SummaryRepr, Frozen):
         ws, wp = self.worst_stability or {}, self.worst_performance or {}
         s.row("worst stability", f"max Re {num(ws.get('max_real'))} 1/s at "
                                  f"{where(ws.get('deltas'))}")
-        s.row("worst performance", f"{num(wp.get('performance'))} at {where(wp.get('deltas'))}")
+        perf = wp.get("performance")
+        if perf is None or not np.isfinite(perf):
+            s.row("worst performance", "no stable sample" if not np.any(self.stable)
+                  else "not computed (performance=False)")
+        else:
+            s.row("worst performance", f"{num(perf)} at {where(wp.get('deltas'))}")
         s.row("deltas", array_text(self.deltas))
         s.row("max_real", array_text(self.max_real, mode="max", unit="1/s"))
         s.row("stable", array_text(self.stable, mode="count"))
