@@ -174,6 +174,20 @@ def test_robstab_argument_errors(one_mode):
         sb.robstab(up.nominal, K)
 
 
+@pytest.mark.parametrize("omega", [[-1.0, 2.0], [np.nan], [0.0, np.inf], "abc"])
+def test_bad_frequency_grid_is_a_config_error_naming_it(one_mode, omega):
+    """As for mu_response: negative or NaN frequencies are refused, with the value passed
+    (they used to be dropped silently, and a grid left empty was reported as [])."""
+    from smartbeam.beam.paper import paper_weight
+
+    _, up, K, _ = one_mode
+    for f in (lambda: sb.robstab(up, K, omega=omega),
+              lambda: sb.robust_performance(up, K, paper_weight(), omega=omega)):
+        with pytest.raises(ConfigError, match="omega") as e:
+            f()
+        assert "array([]" not in str(e.value)
+
+
 def test_sampling_agrees_with_robstab_on_the_paper_beam():
     """Two-mode design model of the paper's beam: no sample inside the certified margin is
     unstable, and the closest unstable sample lies beyond it."""

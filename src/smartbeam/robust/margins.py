@@ -36,7 +36,7 @@ from ..systems.lft import lft_arrays
 from ..systems.uncertain import UncertainPlant
 from .guarantee import GRID_ONLY
 from .margins_lft import POLE_TOL, lft_margin_fields, parameter_search, sweep_fields
-from .mu_sweep import Sweep, sweep_system
+from .mu_sweep import Sweep, check_omega, sweep_system
 
 __all__ = ["StabilityMargin", "robstab"]
 
@@ -307,6 +307,7 @@ def robstab(uncertain_plant: UncertainPlant, controller, omega=None, *, rtol: fl
     """
     t0 = time.monotonic()
     up = uncertain_plant
+    omega = check_omega(omega)          # before any work: a bad grid is a ConfigError
     if not isinstance(up, UncertainPlant):
         if _is_system(up) and controller is not None:
             return StabilityMargin(**lft_margin_fields(

@@ -9,7 +9,7 @@ from typing import NamedTuple
 import numpy as np
 
 from .._frozen import Frozen
-from ..errors import ConvergenceError, SmartBeamError
+from ..errors import ConfigError, ConvergenceError, SmartBeamError
 from ..systems._ss import as_arrays
 from ..systems.blocks import RealRepeated, as_structure
 from ..systems.freqresp import freqresp
@@ -275,6 +275,26 @@ class _Sweeper:
                      sig_peak, time.monotonic() - t0, jump)
 
 
+def check_omega(omega) -> np.ndarray | None:
+    """A user's frequency grid for a sweep that adds 0 and infinity itself: the sorted
+    distinct frequencies in (0, inf) of ``omega`` (None stays None: the automatic grid).
+    ConfigError, naming the value given, for a negative or NaN frequency, for a non-number,
+    or when no frequency in (0, inf) is left."""
+    if omega is None:
+        return None
+    try:
+        w = np.asarray(omega, dtype=float).ravel()
+    except (TypeError, ValueError):
+        raise ConfigError("omega", omega, "must be frequencies in rad/s") from None
+    if np.isnan(w).any() or (w < 0).any():
+        raise ConfigError("omega", omega, "must be frequencies >= 0 in rad/s (no NaN)")
+    w = np.unique(w[np.isfinite(w) & (w > 0)])
+    if w.size == 0:
+        raise ConfigError("omega", omega, "needs at least one frequency in (0, inf) rad/s "
+                          "(0 and infinity are always evaluated)")
+    return w
+
+
 def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float = 600.0,
                  refine: bool = True, full_curves: bool = False, refine_iters: int = 16,
                  refine_lower_iters: int = 12, critical: tuple | None = None) -> Sweep:
@@ -293,9 +313,7 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
     t0 = time.monotonic()
     s = as_arrays(sys)
     floor = 0.0 if critical is None else float(critical[1].lower)
-    if omega is not None:
-        omega = np.asarray(omega, dtype=float).ravel()
-        omega = np.unique(omega[np.isfinite(omega) & (omega > 0)])
+    omega = check_omega(omega)
     r = mu_response(s, blocks, omega, rtol=rtol, max_time=max_time, lower=critical is None,
                     floor=floor)
     sw = _Sweeper(s, blocks, r, rtol=rtol, floor=floor, refine=refine,

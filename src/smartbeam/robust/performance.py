@@ -48,7 +48,7 @@ from ._svd import svd
 from .guarantee import GRID_ONLY, Guarantee, grid_only, whole_axis
 from .mu import solve
 from .mu_response import auto_grid, cheap_bound
-from .mu_sweep import sweep_response, sweep_system
+from .mu_sweep import check_omega, sweep_response, sweep_system
 
 __all__ = ["RobustPerformance", "robust_performance"]
 
@@ -256,6 +256,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
     if not isinstance(up, UncertainPlant):
         raise ConfigError("uncertain_plant", type(up).__name__,
                           "must be an UncertainPlant (sb.uncertain_plant)")
+    check_omega(omega)                  # before any work: a bad grid is a ConfigError
     kind, W = weight_parts(weight)
     k = controller_arrays(controller, up.ny, up.nu)
     nd, ny = up.n_delta, up.ny
