@@ -8,6 +8,7 @@ from dataclasses import replace
 import pytest
 
 import smartbeam as sb
+from smartbeam.errors import ConfigError
 from smartbeam.io.config import beam_from_dict, example_toml
 
 
@@ -77,6 +78,29 @@ def test_cli_modes_prints_the_frequency_table():
     f = [float(row[1]) for row in rows]
     ref = sb.assemble(sb.paper_beam(n_elements=8)).natural_frequencies(3)
     assert len(f) == 3 and all(abs(a - b) < 1e-5 * b for a, b in zip(f, ref, strict=True))
+
+
+def test_more_modes_than_the_model_has_are_all_of_them_with_a_warning():
+    r = _cli("modes", "--count", "1000")
+    rows = [ln for ln in r.stdout.splitlines() if ln.strip()[:1].isdigit()]
+    assert r.returncode == 0 and len(rows) == 8
+    assert r.stderr.strip() == ("smartbeam: warning: the model has 8 modes (8 free DOFs); "
+                                "showing all of them, not 1000")
+
+
+@pytest.mark.parametrize("n", [-1, 0, 2.5, "3", True])
+def test_mode_count_must_be_a_positive_integer(n):
+    """natural_frequencies(-1) used to return all modes but the last, silently."""
+    model = sb.assemble(sb.paper_beam())
+    for f in (model.natural_frequencies, model.mode_shapes):
+        with pytest.raises(ConfigError, match="positive integer"):
+            f(n)
+
+
+def test_cli_no_command_prints_the_usage_on_stderr_with_exit_2():
+    r = _cli()
+    assert r.returncode == 2 and r.stdout == ""
+    assert r.stderr.startswith("usage:") and "a command is required" in r.stderr
 
 
 def test_cli_bad_file_is_one_line_exit_2(tmp_path):

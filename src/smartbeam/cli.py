@@ -48,6 +48,9 @@ def _cmd_modes(args) -> int:
     spec = _load_spec(args.config, args.elements, args.theory)
     model = assemble(spec)
     f = model.natural_frequencies(args.count)
+    if args.count > f.size:
+        sys.stderr.write(f"smartbeam: warning: the model has {f.size} modes ({model.n_dof} "
+                         f"free DOFs); showing all of them, not {args.count}\n")
     src = args.config or "the paper's beam (Table 1)"
     print(f"# natural frequencies of {src}: {spec.theory}, {spec.boundary}, "
           f"{model.n_nodes - 1} elements, {model.n_dof} free DOFs")

@@ -156,6 +156,8 @@ class StructuralModel(Frozen):
 
     # -- modal analysis -----------------------------------------------------------------
     def _eig(self, n: int):
+        if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
+            raise ConfigError("n", n, "must be a positive integer (the number of modes)")
         n = int(min(n, self.n_coords))
         cached = self._eig_cache.get("eig")
         if cached is None or cached[0].size < n:
@@ -164,14 +166,16 @@ class StructuralModel(Frozen):
         return cached[0][:n], cached[1][:, :n]
 
     def natural_frequencies(self, n: int = 20) -> np.ndarray:
-        """The lowest ``n`` undamped natural frequencies in Hz, ascending."""
+        """The lowest ``n`` undamped natural frequencies in Hz, ascending (all ``n_coords``
+        of them when ``n`` is larger)."""
         lam, _ = self._eig(n)
         f = np.sqrt(np.maximum(lam, 0.0)) / (2 * np.pi)
         f.setflags(write=False)
         return f
 
     def mode_shapes(self, n: int = 20) -> np.ndarray:
-        """Mass-normalized mode shapes as free physical DOF vectors (n_dof x n)."""
+        """Mass-normalized mode shapes as free physical DOF vectors (n_dof x n; n at most
+        ``n_coords``)."""
         _, phi = self._eig(n)
         out = phi if self.transform is None else self.transform @ phi
         return frozen_value(np.array(out))
