@@ -227,6 +227,32 @@ def test_repr_imports_neither_control_nor_matplotlib():
     assert out.stdout.strip() == "[]", out.stderr
 
 
+def test_structural_model():
+    full = sb.assemble(sb.paper_beam(n_elements=4))
+    f = full.natural_frequencies(4)
+    check(full, "8 physical DOFs", "4 euler-bernoulli elements", _g(f[0]), _g(f[3]),
+          "dense 8 x 8", "identity")
+    model = full.reduced(2)
+    check(model, "2 modal coordinates", "array(8, 2)")
+
+
+def test_uncertain_plants(model, up):
+    check(up, "24 x 24 Delta" if model.n_coords == 8 else f"{up.n_delta} x {up.n_delta}",
+          "mass +-10 %", "damping +-30 %", "stiffness +-10 %", "GeneralizedPlant")
+    pu = sb.uncertain_plant(model, sb.PhysicalUncertainty({"material.density": 0.05}))
+    d = pu.parameters[0]
+    check(pu, "PhysicalUncertainPlant", f"material.density {d.nominal:.4g} +- "
+          f"{d.half_width:.4g} kg/m^3")
+
+
+def test_mu_scalings():
+    b = sb.mussv(np.array([[1.0, 2.0], [3.0, 4.0]]), [sb.RealRepeated(1),
+                                                     sb.ComplexFull(1, 1)])
+    ev = np.linalg.eigvalsh(b.scalings.D_right)
+    check(b.scalings, "D_left (2, 2)", f"eigenvalues {_g(ev.min())} .. {_g(ev.max())}",
+          "certifies mu(M) <= beta")
+
+
 def test_exports():
     assert sb.RobustPerformance.__name__ == "RobustPerformance"
     assert sb.SampledRobustness.__name__ == "SampledRobustness"

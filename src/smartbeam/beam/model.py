@@ -17,6 +17,7 @@ import scipy.sparse as sps
 import scipy.sparse.linalg as spla
 
 from .._frozen import Frozen, frozen_value
+from .._summary_repr import Summary, SummaryRepr, array_text, num
 from ..errors import ConfigError
 from .eigen import generalized_eigh
 from .spec import SmartBeam
@@ -24,8 +25,8 @@ from .spec import SmartBeam
 __all__ = ["StructuralModel"]
 
 
-@dataclass(frozen=True, eq=False)
-class StructuralModel(Frozen):
+@dataclass(frozen=True, eq=False, repr=False)
+class StructuralModel(SummaryRepr, Frozen):
     """Free-DOF finite-element model of a smart beam (SI units).
 
     Attributes
@@ -60,6 +61,25 @@ class StructuralModel(Frozen):
     _eig_cache: dict = field(default_factory=dict, repr=False)
 
     _freeze_skip = ("_eig_cache",)     # filled on first use (eigen-decomposition)
+
+    def _summary(self) -> Summary:
+        sp = self.spec
+        kind = "physical DOFs" if self.transform is None else "modal coordinates"
+        s = Summary(f"StructuralModel: {self.n_coords} {kind}; {self.n_nodes - 1} "
+                    f"{sp.theory} elements, {sp.boundary}, {self.n_patches} patch(es)")
+        f = self.natural_frequencies(min(4, self.n_coords))
+        s.row("frequencies", ", ".join(num(x) for x in f) + " Hz"
+              + (" ..." if self.n_coords > f.size else ""))
+        for name in ("M", "D", "K"):
+            m = getattr(self, name)
+            s.row(name, f"{'sparse' if sps.issparse(m) else 'dense'} {m.shape[0]} x "
+                        f"{m.shape[1]}")
+        s.row("nodes", array_text(self.nodes, mode="range", unit="m"))
+        s.row("actuator_matrix", array_text(self.actuator_matrix))
+        s.row("sensor_charge_matrix", array_text(self.sensor_charge_matrix))
+        s.row("transform", "identity" if self.transform is None
+              else array_text(self.transform))
+        return s
 
     # -- sizes --------------------------------------------------------------------------
     @property

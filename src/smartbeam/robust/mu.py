@@ -33,8 +33,8 @@ CERT_TOL = 1e-9   # certificate: lambda_max(LMI, D_right) <= CERT_TOL * sigma_ma
 _INFLATE = 1.0 + 1e-10
 
 
-@dataclass(frozen=True, eq=False)
-class MuScalings(Frozen):
+@dataclass(frozen=True, eq=False, repr=False)
+class MuScalings(SummaryRepr, Frozen):
     r"""D-G scalings certifying :math:`\mu(M) \le \beta` (Fan, Tits & Doyle 1991).
 
     ``D_left`` (``m x m``) acts on the rows of ``M``, ``D_right`` (``n x n``) on its columns;
@@ -55,6 +55,18 @@ class MuScalings(Frozen):
     def D(self) -> np.ndarray:
         """``D_right`` (equal to ``D_left`` when every block is square)."""
         return self.D_right
+
+    def _summary(self) -> Summary:
+        s = Summary(f"MuScalings: D_left {np.shape(self.D_left)}, D_right "
+                    f"{np.shape(self.D_right)}, G {np.shape(self.G)}")
+        for name in ("D_left", "D_right"):
+            ev = np.linalg.eigvalsh(np.asarray(getattr(self, name))) if np.size(
+                getattr(self, name)) else np.zeros(1)
+            s.row(name, f"eigenvalues {num(ev.min())} .. {num(ev.max())}")
+        G = np.asarray(self.G)
+        s.row("G", f"||G||_2 {num(np.linalg.norm(G, 2) if G.size else 0.0)}")
+        s.text("lmi(M, beta) <= 0 certifies mu(M) <= beta.")
+        return s
 
     def lmi(self, M, beta: float) -> np.ndarray:
         """The matrix that must be negative semidefinite for ``mu(M) <= beta``."""

@@ -60,7 +60,7 @@ __all__ = ["PhysicalUncertainPlant", "physical_uncertain_plant", "RANK_TOL"]
 _COUPLING = ("piezo.d31", "patches[i].d31", "beam.sensor_gain")
 
 
-@dataclass(frozen=True, eq=False)
+@dataclass(frozen=True, eq=False, repr=False)
 class PhysicalUncertainPlant(UncertainPlant):
     """An :class:`~smartbeam.UncertainPlant` whose blocks are physical parameters.
 
@@ -94,6 +94,12 @@ class PhysicalUncertainPlant(UncertainPlant):
         """``{name: unit}`` (paper channels: box units)."""
         return {c: (self._parameter(c).unit if self._parameter(c) is not None else "x box")
                 for c in self.channels}
+
+    def _channel_text(self, name: str) -> str:
+        prm = self._parameter(name)
+        if prm is None:
+            return super()._channel_text(name)
+        return f"{name} {prm.nominal:.4g} +- {prm.half_width:.4g} {prm.unit}".rstrip()
 
     def _parameter(self, name: str) -> Parameter | None:
         return next((p for p in self.parameters if p.path == name), None)

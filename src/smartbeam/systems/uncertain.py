@@ -43,6 +43,7 @@ import numpy as np
 import scipy.sparse as sps
 
 from .._frozen import Frozen
+from .._summary_repr import Summary, SummaryRepr
 from .._threads import with_blas_threads
 from ..beam.eigen import generalized_eigh
 from ..beam.model import StructuralModel
@@ -94,8 +95,8 @@ class ParametricUncertainty:
 
 
 @lazy_statespace("sys", system="sys")
-@dataclass(frozen=True, eq=False)
-class UncertainPlant(Frozen):
+@dataclass(frozen=True, eq=False, repr=False)
+class UncertainPlant(SummaryRepr, Frozen):
     """The nominal generalized plant with the perturbation channels pulled out.
 
     ``sys`` has inputs ``[u_Delta; w; u]`` and outputs ``[y_Delta; z; y]``, with
@@ -132,6 +133,24 @@ class UncertainPlant(Frozen):
     @property
     def model(self) -> StructuralModel:
         return self.nominal.model
+
+    def _summary(self) -> Summary:
+        n, k = self.nominal, len(self.blocks)
+        s = Summary(f"{type(self).__name__}: {self.n_delta} x {self.n_delta} Delta, {k} real "
+                    f"repeated block{'s' if k != 1 else ''}; w {n.nw}, u {n.nu} -> z {n.nz}, "
+                    f"y {n.ny}")
+        s.text("Uncertain: " + ", ".join(self._channel_text(c) for c in self.channels)
+               + "." if self.channels else "No uncertain channel.")
+        for c, b in zip(self.channels, self.blocks, strict=True):
+            s.row(c, f"delta I_{b.shape[0]} (real, |delta| <= 1)")
+        s.row("nominal", n._safe_summary().title if hasattr(n, "_safe_summary")
+              else type(n).__name__)
+        s.row("model", f"{type(self.model).__name__}, {self.model.n_coords} coordinates")
+        return s
+
+    def _channel_text(self, name: str) -> str:
+        """``mass +-10 %``: one uncertain channel."""
+        return f"{name} +-{100 * getattr(self.uncertainty, name, 0.0):g} %"
 
     @property
     def n_delta(self) -> int:
