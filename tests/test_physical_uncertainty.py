@@ -296,3 +296,18 @@ def test_rayleigh_direct_coefficients():
     assert np.allclose(direct.D, model.D, rtol=1e-12, atol=0)
     with pytest.raises(ConfigError, match="damping.beta"):
         sb.RayleighDamping(alpha=0.1)
+
+
+def test_five_parameter_margin_is_polished_to_its_certified_bracket():
+    """docs/uncertainty.md's five-parameter study, H2 loop: the D-G bound is tight there
+    (margin [2.74745, 2.74748]), but golden-search points on a flat top of the diagonal
+    bound tied with the runner-up, the polish resumed converged diagonal solves that were
+    asked for no progress until its counts ran out, and the certified margin read 1.165."""
+    model = sb.assemble(sb.paper_beam(tip_mass=0.005))
+    K = sb.h2syn(sb.plant(model)).K
+    pu = sb.PhysicalUncertainty({"piezo.d31": 0.2, "material.youngs_modulus": 0.05,
+                                 "beam.sensor_gain": 0.1, "material.density": 0.05,
+                                 "beam.tip_mass": {"half_width": 0.005}})
+    m = sb.robstab(sb.uncertain_plant(model, pu), K)
+    lo, hi = m.margin
+    assert lo >= hi * (1 - 1e-3), m.margin       # the sweep's rtol: converged

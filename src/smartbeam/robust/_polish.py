@@ -142,6 +142,10 @@ class _Polisher:
             if ups[x] <= self.goal:
                 return
             runner = max(ups[top[1]] if len(top) > 1 else 0.0, self.goal)
+            if runner >= ups[x] * (1 - 1e-9):
+                # a tie (a flat top: golden-search points sharing one value): getting below
+                # the runner-up would ask for no progress, so ask for the polish's tolerance
+                runner = max(ups[x] * (1 - self.rtol), self.goal)
             pt = solved.get(x)
             if pt is not None and pt.stage == 2 and pt.converged:
                 return                      # a converged full bound is the peak
@@ -166,7 +170,13 @@ class _Polisher:
             if stage == 2 and (pt is None or pt.stage == 1) and x in lent:
                 warm = solved[lent[x]].bounds     # a neighbour's full scalings: closer
             b = self._solve(g, runner, stage == 2, warm)
-            converged = b.upper > runner * (1 + 1e-9)
+            # converged: it did not get below the runner-up, or a resumed solve of this
+            # stage made no progress (a converged solve that sits at the runner-up's value,
+            # as on a flat top where golden-search points share one value, would otherwise
+            # be resumed without end, spending the counts without reaching the next stage)
+            stalled = (pt is not None and pt.stage == stage
+                       and b.upper >= pt.bounds.upper * (1 - 1e-12))
+            converged = b.upper > runner * (1 + 1e-9) or stalled
             if pt is not None and b.upper > pt.bounds.upper:     # keep the better state
                 b = pt.bounds
             solved[x] = _Point(b, stage, converged)
@@ -187,7 +197,7 @@ class _Polisher:
 
 
 def polish(s, blocks, ups: dict, rtol: float, floor: float = 0.0, *, max_diag: int = 150,
-           max_full: int = 13, max_time: float = 120.0, chain: bool = True,
+           max_full: int = 60, max_time: float = 120.0, chain: bool = True,
            seeds: dict | None = None) -> dict:
     """Lower the largest values of ``ups`` (``{omega: certified upper bound}``) in place.
 
