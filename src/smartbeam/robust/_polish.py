@@ -170,13 +170,7 @@ class _Polisher:
             if stage == 2 and (pt is None or pt.stage == 1) and x in lent:
                 warm = solved[lent[x]].bounds     # a neighbour's full scalings: closer
             b = self._solve(g, runner, stage == 2, warm)
-            # converged: it did not get below the runner-up, or a resumed solve of this
-            # stage made no progress (a converged solve that sits at the runner-up's value,
-            # as on a flat top where golden-search points share one value, would otherwise
-            # be resumed without end, spending the counts without reaching the next stage)
-            stalled = (pt is not None and pt.stage == stage
-                       and b.upper >= pt.bounds.upper * (1 - 1e-12))
-            converged = b.upper > runner * (1 + 1e-9) or stalled
+            converged = b.upper > runner * (1 + 1e-9)
             if pt is not None and b.upper > pt.bounds.upper:     # keep the better state
                 b = pt.bounds
             solved[x] = _Point(b, stage, converged)

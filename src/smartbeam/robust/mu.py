@@ -60,8 +60,8 @@ class MuScalings(SummaryRepr, Frozen):
         s = Summary(f"MuScalings: D_left {np.shape(self.D_left)}, D_right "
                     f"{np.shape(self.D_right)}, G {np.shape(self.G)}")
         for name in ("D_left", "D_right"):
-            ev = np.linalg.eigvalsh(np.asarray(getattr(self, name))) if np.size(
-                getattr(self, name)) else np.zeros(1)
+            D = np.asarray(getattr(self, name))
+            ev = np.linalg.eigvalsh(D) if D.size else np.zeros(1)
             s.row(name, f"eigenvalues {num(ev.min())} .. {num(ev.max())}")
         G = np.asarray(self.G)
         s.row("G", f"||G||_2 {num(np.linalg.norm(G, 2) if G.size else 0.0)}")

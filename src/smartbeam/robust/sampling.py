@@ -24,10 +24,9 @@ from .._frozen import Frozen
 from .._summary_repr import Summary, SummaryRepr, array_text, num
 from .._threads import with_blas_threads
 from ..errors import ConfigError, ConvergenceError
-from ..systems._ss import partition
 from ..systems.closed_loop import controller_arrays, stability_tol
 from ..systems.freqresp import Evaluator, balanced_poles
-from ..systems.lft import lft_arrays
+from ..systems.lft import lft_arrays, output_sensitivity_arrays
 from ..systems.uncertain import UncertainPlant
 from ..systems.weight import weight_magnitude
 from ._svd import svd
@@ -162,11 +161,7 @@ def _performance(P, K, sensitivity: bool):
         T = lft_arrays(P, K)
         sys = (T.A, T.B, T.C, T.D)
     else:
-        s, (A, B1, B2, C1, C2, D11, D12, D21, D22) = partition(P, None, None)
-        ny = C2.shape[0]
-        H = (A, np.hstack([np.zeros((A.shape[0], ny)), B2]), np.vstack([C2, C2]),
-             np.block([[np.eye(ny), D22], [np.eye(ny), D22]]))
-        T = lft_arrays(H, K, nu=B2.shape[1], ny=ny)
+        T = output_sensitivity_arrays(P, K)
         sys = (T.A, T.B, T.C, T.D)
     ev = Evaluator(*sys)
     return sys, ev, ev.poles

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..systems._ss import as_arrays, transfer_recipe
+from ..systems._ss import transfer_recipe
 from ..systems.closed_loop import controller_arrays
 from ..systems.freqresp import freqresp
+from ..systems.lft import output_sensitivity_arrays
 from ..systems.weight import weight_magnitude
 from .result import SensitivityCurves
 
@@ -47,26 +48,13 @@ def sensitivity_curves(P, K, weight, study) -> SensitivityCurves:
     loop is stable, also at an undamped plant's poles, where G itself is infinite), and
     T = I - S."""
     omega = study_omega(study, P.model)
-    s = as_arrays(P)
     n = P.ny
     k = controller_arrays(K, n, P.nu)
-    S = np.moveaxis(freqresp(_output_sensitivity(
-        (s.A, s.B[:, P.nw:], s.C[P.nz:], s.D[P.nz:, P.nw:]), k), omega), -1, 0)
+    cl = output_sensitivity_arrays(P, (k.A, k.B, k.C, k.D))
+    S = np.moveaxis(freqresp((cl.A, cl.B, cl.C, cl.D), omega), -1, 0)
     T = np.eye(n)[None] - S
     sS = np.linalg.svd(S, compute_uv=False)
     sT = np.linalg.svd(T, compute_uv=False)
     wp = weight_magnitude(weight)(omega)
     return SensitivityCurves(omega=omega, S_max=sS[:, 0], S_min=sS[:, -1], T_max=sT[:, 0],
                              T_min=sT[:, -1], inv_weight=1.0 / wp)
-
-
-def _output_sensitivity(G, k):
-    """(A, B, C, D) of S = (I - G K)^-1, the loop u = K y closed on y = G u + d, from d to
-    y: with E = (I - D Dk)^-1, y = E (C x + D Ck xk + d) and u = Ck xk + Dk y."""
-    A, B, C, D = G
-    E = np.linalg.inv(np.eye(D.shape[0]) - D @ k.D)
-    EC, EDC = E @ C, E @ D @ k.C
-    Acl = np.block([[A + B @ k.D @ EC, B @ (k.C + k.D @ EDC)],
-                    [k.B @ EC, k.A + k.B @ EDC]])
-    Bcl = np.vstack([B @ k.D @ E, k.B @ E])
-    return Acl, Bcl, np.hstack([EC, EDC]), E

@@ -32,9 +32,9 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..errors import AssumptionError, ConfigError
-from ._ss import SystemRecipe, as_arrays, recipe, system_of
+from ._ss import SystemRecipe, as_arrays, partition, recipe, system_of
 
-__all__ = ["lft", "star", "lft_arrays"]
+__all__ = ["lft", "star", "lft_arrays", "output_sensitivity_arrays"]
 
 _COND_MAX = 1e12  # largest condition number of the loop matrix accepted as well posed
 
@@ -328,3 +328,15 @@ def lft_arrays(P, K_or_Delta, kind: str = "lower", nu: int | None = None,
     if kind == "lower":
         return _finish_recipe(sP, sK, ny, nu)
     return _finish_recipe(sK, sP, nu, ny)
+
+
+def output_sensitivity_arrays(P, K):
+    """(internal) The loop ``u = K y`` closed on the plant's control channel
+    ``y = G u + d``, from an output disturbance ``d`` to ``y``: ``S = (I - G K)^-1``
+    (positive feedback), as :func:`lft_arrays` gives it. Finite wherever the loop is
+    stable, also at an undamped plant's poles, where ``G`` itself is infinite."""
+    _, (A, _B1, B2, _C1, C2, _D11, _D12, _D21, D22) = partition(P, None, None)
+    ny = C2.shape[0]
+    H = (A, np.hstack([np.zeros((A.shape[0], ny)), B2]), np.vstack([C2, C2]),
+         np.block([[np.eye(ny), D22], [np.eye(ny), D22]]))
+    return lft_arrays(H, K, nu=B2.shape[1], ny=ny)

@@ -143,8 +143,7 @@ class UncertainPlant(SummaryRepr, Frozen):
                + "." if self.channels else "No uncertain channel.")
         for c, b in zip(self.channels, self.blocks, strict=True):
             s.row(c, f"delta I_{b.shape[0]} (real, |delta| <= 1)")
-        s.row("nominal", n._safe_summary().title if hasattr(n, "_safe_summary")
-              else type(n).__name__)
+        s.row("nominal", n._safe_summary().title)
         s.row("model", f"{type(self.model).__name__}, {self.model.n_coords} coordinates")
         return s
 
