@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..study.spec import piezo_texts
+from ..study.assumptions import piezo_texts
 from ..systems._ss import held_system
 
 __all__ = ["Row", "paper_comparison", "fmt", "get"]
