@@ -28,7 +28,7 @@ ANALYSIS_MODULES = ("smartbeam.robust.margins", "smartbeam.robust.performance",
                     "smartbeam.robust.sampling", "smartbeam.design.wcgain")
 #: what the forkserver imports before it forks the workers: the task module, those, and the
 #: optimizers the analyses import on first use (SLSQP for lower bounds, brentq for crossings)
-WORKER_MODULES = ("smartbeam.study.mu_phase", *ANALYSIS_MODULES, "scipy.optimize")
+WORKER_MODULES = ("smartbeam.study.mu_tasks", *ANALYSIS_MODULES, "scipy.optimize")
 
 
 def pool_context():

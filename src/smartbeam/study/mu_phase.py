@@ -22,10 +22,11 @@ from concurrent.futures import ProcessPoolExecutor
 from concurrent.futures.process import BrokenProcessPool
 
 from .._cores import one_blas_thread, usable_cores
-from .._pool import ANALYSIS_MODULES, pool_context
-from ..errors import Failure, SmartBeamError
-from ..systems._ss import as_arrays
-from ..systems.uncertain import uncertain_plant
+from .._pool import pool_context
+from .mu_tasks import controller_parts as _arrays
+from .mu_tasks import shippable_weight as _shippable_weight
+from .mu_tasks import task as _task
+from .mu_tasks import warm_up as _warm_up
 
 __all__ = ["mu_analyses", "default_workers", "MuPhase"]
 
@@ -48,95 +49,6 @@ def _in_dask_worker() -> bool:
     except (ValueError, AttributeError):
         return False
     return True
-
-
-def _robust_stability(up, K, analysis):
-    """(margin or Failure, samples or Failure, Failure or None)."""
-    from ..robust import margins, sampling
-
-    err = None
-    try:
-        m = margins.robstab(up, K, max_time=analysis.mu_time_limit,
-                            certify=analysis.certify_axis)
-    except SmartBeamError as e:
-        m = err = Failure.from_exception(e)
-    try:
-        # at least the 2^k vertices (many physical parameters)
-        n = max(analysis.samples, 2 ** len(up.channels))
-        s = sampling.sample_robustness(up, K, n=n, seed=analysis.seed,
-                                       margin=None if isinstance(m, Failure) else m,
-                                       performance=False, max_time=analysis.mu_time_limit)
-    except SmartBeamError as e:
-        s = Failure.from_exception(e)
-    return m, s, err
-
-
-def _robust_performance(up, K, weight, analysis):
-    """(result or Failure, Failure or None)."""
-    from ..robust import performance
-
-    try:
-        return performance.robust_performance(up, K, weight,
-                                              band_rad_s=tuple(analysis.band_rad_s),
-                                              max_time=analysis.mu_time_limit,
-                                              certify=analysis.certify_axis), None
-    except SmartBeamError as e:
-        failure = Failure.from_exception(e)
-        return failure, failure
-
-
-def _one_parameter(up, path, K, analysis):
-    """Robust stability against the physical parameter ``path`` alone (or Failure)."""
-    from ..robust import margins
-    from ..systems.physical import PhysicalUncertainty
-
-    model, unc, kw = up.recipe_parts() if not isinstance(up, tuple) else up
-    phys = unc[0] if isinstance(unc, tuple) else unc
-    kw = {k: v for k, v in kw.items() if k != "combine"}
-    try:
-        one = uncertain_plant(model, PhysicalUncertainty({path: phys.ranges[path]}), **kw)
-        return margins.robstab(one, K, max_time=analysis.mu_time_limit,
-                               certify=analysis.certify_axis)
-    except SmartBeamError as e:
-        return Failure.from_exception(e)
-
-
-def _worst_case(up, K, analysis):
-    """Worst-case H-infinity gain of the design channels over the box (or Failure)."""
-    from ..design.wcgain import wcgain
-
-    try:
-        return wcgain(up, K, max_time=analysis.mu_time_limit)
-    except SmartBeamError as e:
-        return Failure.from_exception(e)
-
-
-def _task(kind, up, K, weight, analysis):
-    if isinstance(kind, tuple):      # ("rs1", path): one physical parameter alone
-        return _one_parameter(up, kind[1], K, analysis)
-    if isinstance(up, tuple):        # in a worker process: rebuild from picklable parts
-
-        model, unc, kw = up
-        up = uncertain_plant(model, unc, **kw)   # kw may hold combine=True
-    if kind == "rs":
-        return _robust_stability(up, K, analysis)
-    if kind == "wc":
-        return _worst_case(up, K, analysis)
-    return _robust_performance(up, K, weight, analysis)
-
-
-def _arrays(K):
-    k = as_arrays(K, "controller")
-    return (k.A, k.B, k.C, k.D)
-
-
-def _warm_up() -> None:
-    """Import the analysis modules (:data:`smartbeam._pool.ANALYSIS_MODULES`) in a fresh
-    worker, where no forkserver preloaded them (overlaps the model and design phases)."""
-    import importlib
-
-    for name in ANALYSIS_MODULES:
-        importlib.import_module(name)
 
 
 class MuPhase:
@@ -457,18 +369,6 @@ def _rank(task) -> int:
     """Queue order of an analysis by kind: robust stability, robust performance, worst-case
     gain, then each physical parameter alone."""
     return _RANKS[task[0]] if isinstance(task[0], str) else 3
-
-
-def _shippable_weight(weight):
-    """The weight as picklable arrays (a python-control weight would make every worker import
-    python-control, and with it matplotlib); a callable as it is."""
-    from ..systems.weight import weight_parts
-
-    try:
-        kind, W = weight_parts(weight)
-    except SmartBeamError:          # reported by each robust-performance task, as before
-        return weight
-    return W if kind == "ss" else weight
 
 
 def mu_analyses(up, controllers: dict, weight, analysis, errors: dict, *, workers=None,
