@@ -26,9 +26,11 @@ __all__ = ["pool_context", "start_pool_server"]
 #: before it imports them; the workers have them preloaded)
 ANALYSIS_MODULES = ("smartbeam.robust.margins", "smartbeam.robust.performance",
                     "smartbeam.robust.sampling", "smartbeam.design.wcgain")
-#: what the forkserver imports before it forks the workers: the task module, those, and the
-#: optimizers the analyses import on first use (SLSQP for lower bounds, brentq for crossings)
-WORKER_MODULES = ("smartbeam.study.mu_tasks", *ANALYSIS_MODULES, "scipy.optimize")
+#: what the forkserver imports before it forks the workers: the pool's worker loop, the task
+#: module, those, and the optimizers the analyses import on first use (SLSQP for lower
+#: bounds, brentq for crossings)
+WORKER_MODULES = ("concurrent.futures.process", "smartbeam.study.mu_tasks", *ANALYSIS_MODULES,
+                  "scipy.optimize")
 
 
 def pool_context():
