@@ -15,110 +15,35 @@ from __future__ import annotations
 
 import numpy as np
 
+from ._figure_style import (
+    _COLORS,
+    _FONT,
+    _LABELS,
+    CONTROLLED,
+    DPI,
+    FREE,
+    LIMIT,
+    MAX_POINTS,
+    TEXT_WIDTH,
+    _axes,
+    _few_ticks,
+    _log_ticks,
+    _one,
+    _title,
+    _top_legend,
+    new_figure,
+)
+from .figures_frequency import (
+    plot_mu,
+    plot_performance,
+    plot_sensitivity,
+    plot_weighted_sensitivity,
+)
+
 __all__ = ["decimate", "plot_node_responses", "plot_tip_response", "plot_voltages",
            "plot_mu", "plot_weighted_sensitivity", "plot_sensitivity", "plot_performance",
            "plot_mesh_convergence", "plot_closed_loop_damping", "plot_load_summary",
            "new_figure", "DPI", "TEXT_WIDTH", "MAX_POINTS"]
-
-#: width (inches) of a figure that spans the report's text column: 1035 px at DPI, so with its
-#: 1 px border it fits the 1040 px column (report.html's body max-width) unscaled
-TEXT_WIDTH = 8.63
-DPI = 120
-MAX_POINTS = 1200            # points per decimated line (min/max pairs over 600 buckets)
-FREE = {"color": "0.35", "linestyle": ":", "linewidth": 1.1}
-CONTROLLED = {"color": "#1f5fa8", "linestyle": "-", "linewidth": 0.9}
-LIMIT = {"color": "#b22222", "linestyle": "--", "linewidth": 0.9}
-_FONT = 8
-_COLORS = {"none": "0.45", "DVF": "#7a7a00", "H2": "#1f5fa8", "Hinf": "#c0392b",
-           "Ks": "#2e8b57", "mu": "#7b3fa0"}
-_LABELS = {"none": "free", "DVF": "DVF", "H2": "H$_2$", "Hinf": "H$_\\infty$", "Ks": "Ks",
-           "mu": "$\\mu$"}
-
-
-def new_figure(nrows: int = 1, ncols: int = 1, size=(6.4, 3.2), sharex: bool = True, *,
-               right: float = 0.12):
-    """A fresh Agg-rendered Figure (not registered with pyplot) and its axes array.
-
-    ``right``: right margin in inches (room for a legend beside the axes).
-    """
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=size, dpi=DPI)
-    axes = fig.subplots(nrows, ncols, sharex=sharex, squeeze=False)
-    _layout(fig, nrows, ncols, right)
-    for ax in axes.flat:
-        _style(ax)
-    return fig, axes
-
-
-def _layout(fig, nrows: int, ncols: int, right: float = 0.12):
-    """Fixed margins in inches (constrained layout costs a second per figure)."""
-    w, h = fig.get_size_inches()
-    left, bottom, top = 0.62, 0.42, 0.24
-    gap_w, gap_h = 0.62, 0.34
-    fig.subplots_adjust(left=left / w, right=1 - right / w, bottom=bottom / h, top=1 - top / h,
-                        wspace=gap_w * ncols / max(w - left - right - gap_w * (ncols - 1), 1e-3),
-                        hspace=gap_h * nrows / max(h - top - bottom - gap_h * (nrows - 1), 1e-3))
-
-
-def _style(ax):
-    ax.tick_params(labelsize=_FONT - 1, direction="in")
-    ax.grid(True, color="0.88", linewidth=0.5)
-    ax.set_axisbelow(True)
-
-
-def _title(ax, text: str):
-    """A title as plain text above the axes (ax.set_title's auto-placement is slow)."""
-    ax.text(0.0, 1.02, text, transform=ax.transAxes, fontsize=_FONT, ha="left", va="bottom")
-
-
-def _top_legend(ax, ncol=2):
-    """Legend above the axes, right-aligned (it never hides data)."""
-    ax.legend(fontsize=_FONT - 1, loc="lower right", bbox_to_anchor=(1.0, 1.0), ncol=ncol,
-              frameon=False, borderaxespad=0.1, handlelength=2.2)
-
-
-def _log_ticks(ax):
-    """Decades only: minor ticks on log axes cost more to draw than the curves."""
-    from matplotlib.ticker import LogLocator, NullLocator
-
-    for axis in (ax.xaxis, ax.yaxis):
-        if axis.get_scale() == "log":
-            axis.set_major_locator(LogLocator(base=10.0, numticks=8))
-            axis.set_minor_locator(NullLocator())
-
-
-def _log_omega(omega) -> np.ndarray:
-    """Frequencies for a log axis: omega <= 0 (a sweep's point at 0 rad/s) as NaN, so that
-    neither axis scales to that point's values (a nominal performance of ~1e-14 at DC would
-    otherwise stretch the magnitude axis over 14 empty decades)."""
-    w = np.asarray(omega, float)
-    return np.where(w > 0, w, np.nan)
-
-
-def _few_ticks(ax):
-    from matplotlib.ticker import MaxNLocator
-
-    ax.yaxis.set_major_locator(MaxNLocator(nbins=4))
-
-
-def _axes(axes, nrows, ncols, size, right=0.12):
-    """Given axes (any array-like of nrows*ncols Axes) or None -> (fig, 2-D array)."""
-    if axes is None:
-        return new_figure(nrows, ncols, size, right=right)
-    arr = np.asarray(axes, dtype=object).reshape(nrows, ncols)
-    for ax in arr.flat:
-        _style(ax)
-    return arr.flat[0].figure, arr
-
-
-def _one(ax, size=(5.6, 3.0)):
-    if ax is None:
-        fig, axes = new_figure(1, 1, size)
-        return fig, axes[0, 0]
-    _style(ax)
-    return ax.figure, ax
-
 
 def decimate(t, y, max_points: int = MAX_POINTS):
     """Min/max envelope of ``y(t)`` with at most about ``max_points`` points.
@@ -286,119 +211,6 @@ def plot_voltages(results: dict, *, limit: float | None = None, axes=None):
     # beside the first axes, not above them: the title takes the line above
     ax[0, 0].legend(fontsize=_FONT - 1, loc="upper left", bbox_to_anchor=(1.01, 1.0),
                     frameon=False, borderaxespad=0.0, handlelength=1.6)
-    return fig
-
-
-def _band(ax, band):
-    if band is not None:
-        ax.axvspan(band[0], band[1], color="#f3efe0", zorder=0, linewidth=0)
-
-
-def plot_mu(omega, upper, lower, unstructured=None, *, ax=None, band=None,
-            title="robust stability"):
-    """Figure 18: mu upper bound (dashed), lower bound (dotted), unstructured bound (solid).
-
-    Parameters
-    ----------
-    omega : array (rad/s)
-    upper, lower : array
-        Bounds on mu of the Delta channels of the closed loop at each frequency.
-    unstructured : array, optional
-        sigma-bar of the same matrix (the bound for unstructured complex uncertainty).
-    ax : Axes, optional
-    band : (low, high), optional
-        Shade a band (rad/s).
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    fig, a = _one(ax)
-    w = _log_omega(omega)
-    _band(a, band)
-    if unstructured is not None:
-        a.loglog(w, unstructured, color="k", linewidth=1.0, label=r"$\bar\sigma$ (unstructured)")
-    a.loglog(w, upper, color="#1f5fa8", linestyle="--", linewidth=1.2, label=r"$\mu$ upper")
-    lo = np.where(np.asarray(lower, float) > 0, lower, np.nan)
-    a.loglog(w, lo, color="#c0392b", linestyle=":", linewidth=1.4, label=r"$\mu$ lower")
-    a.axhline(1.0, color="0.5", linewidth=0.7)
-    a.set_xlabel(r"$\omega$ (rad/s)", fontsize=_FONT)
-    a.set_ylabel(r"$\mu_\Delta$", fontsize=_FONT)
-    _log_ticks(a)
-    _title(a, title)
-    a.legend(fontsize=_FONT - 1, frameon=False)
-    return fig
-
-
-def plot_weighted_sensitivity(omega, S_max, inv_weight, *, ax=None, label="Hinf", band=None):
-    """Figure 19: sigma-bar(S) (solid) below 1/|w_p| (dashed) means nominal performance.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    fig, a = _one(ax)
-    _band(a, band)
-    omega = _log_omega(omega)
-    a.loglog(omega, S_max, color=_COLORS.get(label, "#1f5fa8"), linewidth=1.1,
-             label=rf"$\bar\sigma(S)$, {_LABELS.get(label, label)}")
-    a.loglog(omega, inv_weight, color="k", linestyle="--", linewidth=1.0, label=r"$1/|w_p|$")
-    a.set_xlabel(r"$\omega$ (rad/s)", fontsize=_FONT)
-    a.set_ylabel("magnitude", fontsize=_FONT)
-    _log_ticks(a)
-    a.legend(fontsize=_FONT - 1, frameon=False)
-    return fig
-
-
-def plot_sensitivity(omega, S_max, T_max, *, S_min=None, T_min=None, ax=None, label="Hinf"):
-    """Figure 20: singular values of S (solid) and T (dashed); the smallest ones thinner.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    fig, a = _one(ax)
-    omega = _log_omega(omega)
-    a.loglog(omega, S_max, color="#1f5fa8", linewidth=1.1, label=r"$\bar\sigma(S)$")
-    a.loglog(omega, T_max, color="#c0392b", linestyle="--", linewidth=1.1,
-             label=r"$\bar\sigma(T)$")
-    if S_min is not None:
-        a.loglog(omega, S_min, color="#1f5fa8", linewidth=0.6, label=r"$\underline{\sigma}(S)$")
-    if T_min is not None:
-        a.loglog(omega, np.where(np.asarray(T_min) > 0, T_min, np.nan), color="#c0392b",
-                 linestyle="--", linewidth=0.6, label=r"$\underline{\sigma}(T)$")
-    a.set_xlabel(r"$\omega$ (rad/s)", fontsize=_FONT)
-    a.set_ylabel("singular value", fontsize=_FONT)
-    _log_ticks(a)
-    _title(a, _LABELS.get(label, label))
-    a.legend(fontsize=_FONT - 1, frameon=False, ncol=2)
-    return fig
-
-
-def plot_performance(omega, nominal, upper=None, lower=None, *, ax=None, band=None,
-                     label="Hinf"):
-    """Nominal performance sigma-bar(w_p S) (solid) and robust-performance mu bounds.
-
-    Returns
-    -------
-    matplotlib.figure.Figure
-    """
-    fig, a = _one(ax)
-    _band(a, band)
-    omega = _log_omega(omega)
-    a.loglog(omega, nominal, color="k", linewidth=1.0, label="nominal performance")
-    if upper is not None:
-        a.loglog(omega, upper, color="#1f5fa8", linestyle="--", linewidth=1.2,
-                 label=r"robust performance $\mu$ upper")
-    if lower is not None:
-        lo = np.where(np.asarray(lower, float) > 0, lower, np.nan)
-        a.loglog(omega, lo, color="#c0392b", linestyle=":", linewidth=1.4,
-                 label=r"robust performance $\mu$ lower")
-    a.axhline(1.0, color="0.5", linewidth=0.7)
-    a.set_xlabel(r"$\omega$ (rad/s)", fontsize=_FONT)
-    _title(a, _LABELS.get(label, label))
-    a.legend(fontsize=_FONT - 1, frameon=False)
-    _log_ticks(a)
     return fig
 
 
