@@ -154,7 +154,7 @@ def _scalings(rng, n, spread):
 def test_window_test_is_sound(seed):
     """Where _negative_on says the LMI is negative on a window, it is at 1,000 random
     frequencies of that window (checked directly)."""
-    from smartbeam.robust.mu_interval import _negative_on, _scaled_frame
+    from smartbeam.robust.mu_kyp import _negative_on, _scaled_frame
     from smartbeam.systems._ss import as_arrays
 
     rng = np.random.default_rng(seed)
@@ -183,7 +183,7 @@ def test_pencil_misses_no_sign_change(seed):
     pencil (built in the frame that removes D by congruence) in that grid cell."""
     import scipy.linalg as sla
 
-    from smartbeam.robust.mu_interval import _crossings
+    from smartbeam.robust.mu_kyp import _crossings
     from smartbeam.systems._ss import as_arrays
 
     rng = np.random.default_rng(10 + seed)
