@@ -54,7 +54,7 @@ _EXPORTS: dict[str, str] = {
     "HinfResult": "smartbeam.synthesis.hinf",
     "hinfsyn": "smartbeam.synthesis.hinf",
     "mixsyn": "smartbeam.synthesis.mixsyn",
-    "best_sensitivity": "smartbeam.synthesis.mixsyn",
+    "best_sensitivity": "smartbeam.synthesis.sensitivity_limit",
     "ReducedController": "smartbeam.synthesis.reduce",
     "reduce": "smartbeam.synthesis.reduce",
     # mu-synthesis and worst-case gain (issue #15)
@@ -64,7 +64,7 @@ _EXPORTS: dict[str, str] = {
     "WorstCaseGain": "smartbeam.design.wcgain",
     "musynperf": "smartbeam.design.perf_margin",
     "PerformanceMargin": "smartbeam.design.perf_margin",
-    "SensitivityLimit": "smartbeam.synthesis.mixsyn",
+    "SensitivityLimit": "smartbeam.synthesis.sensitivity_limit",
     # robustness
     "RealRepeated": "smartbeam.systems.blocks",
     "ComplexRepeated": "smartbeam.systems.blocks",

@@ -6,7 +6,7 @@ from __future__ import annotations
 from dataclasses import replace
 
 from ..errors import Failure, SmartBeamError
-from ..synthesis.mixsyn import best_sensitivity
+from ..synthesis.sensitivity_limit import best_sensitivity
 from .controllers import sensor_plant
 from .frequency import weight_recipe
 
