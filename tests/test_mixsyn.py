@@ -261,3 +261,15 @@ def test_siso_weight_applies_to_every_channel_and_tuple_is_abcd():
 
     Pa = augmented_plant(G, w1, 0.1)
     assert (Pa.ninputs, Pa.noutputs, Pa.nstates) == (4, 6, G.nstates + 2)
+
+
+def test_old_home_of_best_sensitivity_warns_and_serves_the_same_objects():
+    import smartbeam.synthesis.mixsyn as old
+    from smartbeam.synthesis import sensitivity_limit as new
+
+    with pytest.deprecated_call(match="sensitivity_limit"):
+        assert old.best_sensitivity is new.best_sensitivity
+    with pytest.deprecated_call(match="sensitivity_limit"):
+        assert old.SensitivityLimit is new.SensitivityLimit
+    with pytest.raises(AttributeError):
+        _ = old.no_such_name

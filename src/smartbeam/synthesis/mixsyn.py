@@ -25,6 +25,7 @@ import numbers
 
 import numpy as np
 
+from .._moved import moved
 from ..errors import AssumptionError, ConfigError
 from ..systems._ss import StateSpaceArrays, as_arrays
 from .hinf import HinfResult, hinfsyn
@@ -281,3 +282,8 @@ def mixsyn(G, W1, W2=None, W3=None, *, rtol=1e-4, backoff=None, **hinfsyn_option
                               "Poles of G on the imaginary axis (e.g. rigid-body modes or "
                               "integrators) make it fail: shift them slightly into the "
                               "left half-plane") from exc
+
+
+# deprecated old home of best_sensitivity and SensitivityLimit
+__getattr__ = moved(__name__, dict.fromkeys(["best_sensitivity", "SensitivityLimit"],
+                                            "smartbeam.synthesis.sensitivity_limit"))
