@@ -11,6 +11,14 @@ from ._figure_style import _COLORS, _FONT, _LABELS, _log_omega, _log_ticks, _one
 __all__ = ["plot_mu", "plot_weighted_sensitivity", "plot_sensitivity", "plot_performance"]
 
 
+def _frequency_axes(ax, band, omega):
+    """(figure, axes, frequencies for a log axis) of a frequency-domain figure, with the
+    performance band shaded."""
+    fig, a = _one(ax)
+    _band(a, band)
+    return fig, a, _log_omega(omega)
+
+
 def _band(ax, band):
     if band is not None:
         ax.axvspan(band[0], band[1], color="#f3efe0", zorder=0, linewidth=0)
@@ -59,9 +67,7 @@ def plot_weighted_sensitivity(omega, S_max, inv_weight, *, ax=None, label="Hinf"
     -------
     matplotlib.figure.Figure
     """
-    fig, a = _one(ax)
-    _band(a, band)
-    omega = _log_omega(omega)
+    fig, a, omega = _frequency_axes(ax, band, omega)
     a.loglog(omega, S_max, color=_COLORS.get(label, "#1f5fa8"), linewidth=1.1,
              label=rf"$\bar\sigma(S)$, {_LABELS.get(label, label)}")
     a.loglog(omega, inv_weight, color="k", linestyle="--", linewidth=1.0, label=r"$1/|w_p|$")
@@ -105,9 +111,7 @@ def plot_performance(omega, nominal, upper=None, lower=None, *, ax=None, band=No
     -------
     matplotlib.figure.Figure
     """
-    fig, a = _one(ax)
-    _band(a, band)
-    omega = _log_omega(omega)
+    fig, a, omega = _frequency_axes(ax, band, omega)
     a.loglog(omega, nominal, color="k", linewidth=1.0, label="nominal performance")
     if upper is not None:
         a.loglog(omega, upper, color="#1f5fa8", linestyle="--", linewidth=1.2,

@@ -2,31 +2,11 @@ r"""mu upper bounds certified on whole frequency intervals, and on the whole axi
 
 A grid certifies :math:`\mu(M(j\omega)) \le \beta` at its points only, and a real-parameter
 mu can peak between them (a spike, even a discontinuity). For constant D-G scalings
-:math:`(D_\ell, D_r, G)` that certify :math:`\beta` at :math:`\omega_k` (the LMI of
-:class:`~smartbeam.MuScalings`), the frequency-dependent matrix
-
-.. math:: \Phi(\omega) = M(j\omega)^* D_\ell M(j\omega)
-          + j\,(G M(j\omega) - M(j\omega)^* G^*) - \beta^2 D_r
-          = \begin{bmatrix} M \\ I \end{bmatrix}^*
-            \begin{bmatrix} D_\ell & -jG^* \\ jG & -\beta^2 D_r \end{bmatrix}
-            \begin{bmatrix} M \\ I \end{bmatrix}
-
-is continuous in :math:`\omega`, so it stays negative definite until one of its eigenvalues
-crosses zero, where :math:`\det\Phi(j\omega) = 0`. With :math:`M(s) = C(sI - A)^{-1}B + D`
-those frequencies are the imaginary eigenvalues :math:`s = j\omega` of the pencil
-(Kalman-Yakubovich-Popov; Boyd & Balakrishnan's Hamiltonian test for the H-infinity norm is
-the special case :math:`D_\ell = I`, :math:`G = 0`)
-
-.. math:: \left(\begin{bmatrix} A & 0 & B \\ -Q & -A^* & -S \\ S^* & B^* & R\end{bmatrix},\;
-          \begin{bmatrix} I & & \\ & I & \\ & & 0\end{bmatrix}\right),\qquad
-          \begin{bmatrix} Q & S \\ S^* & R \end{bmatrix}
-          = \begin{bmatrix} C & D \\ 0 & I \end{bmatrix}^* \Pi
-            \begin{bmatrix} C & D \\ 0 & I \end{bmatrix},
-
-so the interval around :math:`\omega_k` on which the scalings certify :math:`\beta` is computed,
-not sampled. :func:`certify_axis` covers :math:`[0, \infty]` with such intervals, new scalings
-where one ends, raising the level when a point needs it; the result says ``guaranteed`` only
-when the cover is complete.
+that certify :math:`\mu \le \beta` at :math:`\omega_k`, the interval around :math:`\omega_k`
+on which they still certify it is computed from the imaginary eigenvalues of a KYP pencil
+(:mod:`smartbeam.robust.mu_kyp`), not sampled. :func:`certify_axis` covers
+:math:`[0, \infty]` with such intervals, new scalings where one ends, raising the level when
+a point needs it; the result says ``guaranteed`` only when the cover is complete.
 
 References
 ----------
