@@ -84,8 +84,10 @@ def test_callable_weight_gives_the_same_curves(one_mode, small_box_rp):
     _, up, K = one_mode
     r = sb.robust_performance(up, K, lambda s: np.full(np.shape(s), 0.3), omega=[27.6])
     ref = small_box_rp
-    assert r.omega.tolist() == [0.0, 27.6]
-    k = [0, 3]
+    # the grid, 0 and the frequency of the loop's destabilizing perturbation (27.58 rad/s)
+    assert r.omega[0] == 0.0 and 27.6 in r.omega.tolist() and r.omega.size == 3
+    assert set(r.omega.tolist()) <= set(ref.omega.tolist())
+    k = np.searchsorted(ref.omega, r.omega)
     assert_allclose(r.nominal, ref.nominal[k], rtol=1e-12)
     assert_allclose(r.sigma_max, ref.sigma_max[k], rtol=1e-12)
     assert_allclose(r.upper, ref.upper[k], rtol=2e-3)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -147,6 +148,16 @@ class _Sweeper:
             if np.isfinite(critical[0]):
                 self.pts[float(critical[0])] = (critical[1].upper, self.floor)
         self.ups = {float(x): float(u) for x, u in zip(r.omega, upper, strict=True)}
+
+    def add_known(self, omega: float, b: MuBounds) -> None:
+        """A verified lower bound found elsewhere: a candidate, a point and a value the
+        polish may lower (its upper bound there is certified too)."""
+        x = float(omega)
+        self.candidates.append(_Candidate(float(b.lower), x, b))
+        if np.isfinite(x):
+            u, lo = self.pts.get(x, (np.inf, 0.0))
+            self.pts[x] = (min(u, float(b.upper)), max(lo, float(b.lower)))
+            self.ups[x] = min(float(b.upper), self.ups.get(x, np.inf))
 
     def at_upper(self, x):
         # warm-started diagonal-scaling solves: the golden search only locates the peak; each
@@ -297,7 +308,8 @@ def check_omega(omega) -> np.ndarray | None:
 
 def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float = 600.0,
                  refine: bool = True, full_curves: bool = False, refine_iters: int = 16,
-                 refine_lower_iters: int = 12, critical: tuple | None = None) -> Sweep:
+                 refine_lower_iters: int = 12, critical: tuple | None = None,
+                 known: tuple | None = None) -> Sweep:
     """mu over frequency of a stable state-space system.
 
     :func:`mu_response` on ``omega`` (or its automatic grid), plus the points 0 and infinity;
@@ -309,10 +321,16 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
     bounds at every frequency. ``critical = (omega_c, bounds)``: a verified lower bound with
     its perturbation found by other means (e.g. :func:`ray_search`); then no per-frequency
     lower-bound search runs and upper bounds are not refined below ``bounds.lower``.
+    ``known = (omega_k, bounds)``: a verified lower bound found elsewhere that need not be
+    the peak (e.g. a destabilizing perturbation of the uncertainty channels alone in a
+    robust-performance sweep): it joins the candidates, its frequency the points, and the
+    lower-bound search still runs.
     """
     t0 = time.monotonic()
     s = as_arrays(sys)
     floor = 0.0 if critical is None else float(critical[1].lower)
+    if known is not None:
+        floor = max(floor, float(known[1].lower))
     omega = check_omega(omega)
     r = mu_response(s, blocks, omega, rtol=rtol, max_time=max_time, lower=critical is None,
                     floor=floor)
@@ -320,6 +338,8 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
                   refine_iters=refine_iters, refine_lower_iters=refine_lower_iters)
     sw.solve_ends()
     sw.start_points(full_curves, critical)
+    if known is not None:
+        sw.add_known(*known)
     if critical is None:                   # else the lower bound is given
         sw.search_lower()
     sw.raise_floor()
@@ -330,10 +350,13 @@ def sweep_system(sys, blocks, omega=None, *, rtol: float = 1e-3, max_time: float
 
 
 def sweep_response(resp, blocks, omega, *, rtol: float = 1e-3,
-                   max_time: float = 600.0) -> Sweep:
-    """mu over a fixed grid from a response function ``resp(omega) -> (m, n, k)``."""
+                   max_time: float = 600.0, known: tuple | None = None) -> Sweep:
+    """mu over a fixed grid from a response function ``resp(omega) -> (m, n, k)``;
+    ``known = (omega_k, bounds)``, a verified lower bound found elsewhere (see
+    :func:`sweep_system`), adds its frequency to the grid and its bounds there."""
     t0 = time.monotonic()
-    w = np.unique(np.concatenate([[0.0], np.asarray(omega, float).ravel()]))
+    at = [] if known is None or not np.isfinite(known[0]) else [float(known[0])]
+    w = np.unique(np.concatenate([[0.0], np.asarray(omega, float).ravel(), at]))
     w = w[np.isfinite(w) & (w >= 0)]
     G = resp(w)
     res, prev = [], None
@@ -345,6 +368,11 @@ def sweep_response(resp, blocks, omega, *, rtol: float = 1e-3,
                                    iterations=k, elapsed=time.monotonic() - t0)
         prev = mussv(G[:, :, k], blocks, warm_start=prev, rtol=rtol, max_time=min(60.0, left))
         res.append(prev)
+    if at:
+        k = int(np.searchsorted(w, at[0]))
+        kb = known[1]
+        if kb.lower > res[k].lower:
+            res[k] = dataclasses.replace(kb, upper=min(kb.upper, res[k].upper))
     up = np.array([b.upper for b in res])
     lo = np.array([b.lower for b in res])
     sig = np.array([b.sigma_max for b in res])

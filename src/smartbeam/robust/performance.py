@@ -44,6 +44,7 @@ from ..systems.norms import hinfnorm
 from ..systems.uncertain import UncertainPlant
 from ..systems.weight import weight_magnitude, weight_parts  # noqa: F401 (their old home)
 from ._polish import polish
+from ._stability_point import stability_point
 from ._svd import svd
 from .guarantee import GRID_ONLY, Guarantee, grid_only, whole_axis
 from .mu import solve
@@ -169,6 +170,13 @@ def _weighted(N, nd: int, ny: int, W):
     return Ab, Bb, Cb, Db
 
 
+def _response_at(sysw, omega: float) -> np.ndarray:
+    """The weighted loop's matrix at ``omega`` (its feedthrough at infinity)."""
+    if not np.isfinite(omega):
+        return np.asarray(sysw[3], dtype=complex)
+    return freqresp(sysw, [omega])[..., 0]
+
+
 def _polished_band(sysw, blocks, sw, sel, rtol: float, nominal_peak: float) -> np.ndarray:
     """The sweep's upper curve with its values inside the band polished (the band's peak is
     reported: it must not be a loose curve value), down to a lower bound on the band's peak
@@ -199,7 +207,7 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
                        weight: Callable | object, omega=None, band_rad_s=None, *,
                        rtol: float = 1e-3, max_time: float = 600.0,
                        refine: bool = True, full_curves: bool = False,
-                       certify: bool = False) -> RobustPerformance:
+                       certify: bool = False, stability=None) -> RobustPerformance:
     r"""Nominal and robust performance of a controller with a weighted-sensitivity objective.
 
     Parameters
@@ -213,7 +221,8 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         :func:`smartbeam.beam.paper.paper_weight` is Eq. 3.26.
     omega : array_like, optional
         Frequencies (rad/s). Default: the pole-aware grid of :func:`~smartbeam.mu_response`
-        (refined at the peak for a state-space weight).
+        (refined at the peak for a state-space weight). 0 is always added, and so is the
+        frequency of a destabilizing perturbation (``stability``).
     band_rad_s : (float, float), optional
         A band (rad/s) on which the peaks are also reported (over the grid points inside it;
         with the automatic grid, 40 log-spaced points inside the band are added).
@@ -229,6 +238,15 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
         Follow the sweep by a whole-axis cover with interval certificates (state-space
         weights; :func:`~smartbeam.robust.guarantee.whole_axis`): ``guaranteed`` says whether
         the robust-performance mu is bounded by ``certified_level`` on every frequency.
+    stability : StabilityMargin or False, optional
+        Robust performance implies robust stability: a perturbation of the uncertainty
+        channels alone that destabilizes the loop is a verified lower bound on the
+        robust-performance mu at its frequency, which the sweep then also evaluates (it
+        can lie between grid points, where a real-parameter mu has a kink the grid misses).
+        By default (None) it is searched in parameter space
+        (:func:`~smartbeam.robust._ray.ray_search`, when every uncertain block is real
+        repeated); pass :func:`~smartbeam.robstab`'s result for the same loop to use its
+        destabilizing values instead, or False to skip it.
 
     Returns
     -------
@@ -272,12 +290,15 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
                               "0 < low < high (rad/s)")
         band = (lo, hi)
         extra = np.logspace(np.log10(lo), np.log10(hi), 40)
+    Md = (N0.A, N0.B[:, :nd], N0.C[:nd], N0.D[:nd, :nd])
     if kind == "ss":
         sysw = _weighted(N0, nd, ny, W)
         grid = (np.asarray(omega, float).ravel() if omega is not None
                 else None if band is None else np.union1d(auto_grid(sysw[0]), extra))
+        known = stability_point(Md, lambda w: _response_at(sysw, w), up.channels, up.blocks,
+                                blocks, stability, rtol, 0.25 * max_time)
         sw = sweep_system(sysw, blocks, grid, rtol=rtol, max_time=max_time, refine=refine,
-                          full_curves=full_curves)
+                          full_curves=full_curves, known=known)
         S = (sysw[0], sysw[1][:, nd:], sysw[2][nd:], sysw[3][nd:, nd:])
 
         Gs = freqresp(S, sw.omega)
@@ -299,7 +320,10 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
             G[nd:] *= wp[None, None, :]
             return G
 
-        sw = sweep_response(resp, blocks, grid, rtol=rtol, max_time=max_time)
+        known = stability_point(Md, lambda w: resp([w])[..., 0] if np.isfinite(w) else None,
+                                up.channels, up.blocks, blocks, stability, rtol,
+                                0.25 * max_time)
+        sw = sweep_response(resp, blocks, grid, rtol=rtol, max_time=max_time, known=known)
         Gs = resp(sw.omega)[nd:, nd:]
         nominal = svd(np.moveaxis(Gs, -1, 0), compute_uv=False)[:, 0]
         i = int(np.argmax(nominal))
@@ -323,6 +347,10 @@ def robust_performance(uncertain_plant: UncertainPlant, controller,
              "performance channel: output disturbance d added to the measurements y, "
              "e_p = w_p (y + d), nominally e_p = w_p S d with S = (I - G K)^-1 "
              "(positive feedback u = K y)")
+    if known is not None and known[1].lower >= sw.peak_lower * (1 - 1e-9):
+        notes += ("the lower peak is a destabilizing perturbation of the uncertainty "
+                  f"channels alone, at {known[0]:.6g} rad/s (robust performance implies "
+                  "robust stability: the performance block at 0)",)
     return RobustPerformance(
         omega=sw.omega, nominal=nominal, upper=upper, lower=sw.lower,
         sigma_max=sw.sigma, nominal_peak=float(npk), nominal_peak_frequency=float(nf),

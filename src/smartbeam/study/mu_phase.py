@@ -23,6 +23,7 @@ from concurrent.futures.process import BrokenProcessPool
 
 from .._cores import one_blas_thread, usable_cores
 from .._pool import pool_context
+from .mu_tasks import contradicts
 from .mu_tasks import controller_parts as _arrays
 from .mu_tasks import shippable_weight as _shippable_weight
 from .mu_tasks import task as _task
@@ -268,12 +269,21 @@ class MuPhase:
         for t, v in out.items():
             if isinstance(t[0], tuple):
                 self.per_parameter.setdefault(t[1], {})[t[0][1]] = v
+        return self._by_controller(out, errors)
+
+    def _by_controller(self, out: dict, errors: dict):
+        """``(stability, samples, performance)`` by controller from the analyses' values
+        ``out``, the failures recorded in ``errors``."""
         rs, samples, perf = {}, {}, {}
         for name in self._names:
             rs[name], samples[name], err = out["rs", name]
             if err is not None:
                 errors[f"robust_stability.{name}"] = err
             perf[name], err = out["rp", name]
+            if contradicts(rs[name], perf[name]):
+                # the performance sweep missed the destabilizing set that the stability
+                # analysis found (rare: a weak performance weight): again, with it
+                perf[name], err = self._run((("rp", rs[name]), name))
             if err is not None:
                 errors[f"robust_performance.{name}"] = err
         return rs, samples, perf

@@ -39,15 +39,19 @@ def _robust_stability(up, K, analysis):
     return m, s, err
 
 
-def _robust_performance(up, K, weight, analysis):
-    """(result or Failure, Failure or None)."""
+def _robust_performance(up, K, weight, analysis, stability=False):
+    """(result or Failure, Failure or None). ``stability``: as for ``robust_performance``;
+    the study passes False (no parameter-space search: the robust-stability task of the same
+    controller makes one) and re-runs with that task's margin in the rare case that it
+    contradicts the result (:func:`contradicts`)."""
     from ..robust import performance
 
     try:
         return performance.robust_performance(up, K, weight,
                                               band_rad_s=tuple(analysis.band_rad_s),
                                               max_time=analysis.mu_time_limit,
-                                              certify=analysis.certify_axis), None
+                                              certify=analysis.certify_axis,
+                                              stability=stability), None
     except SmartBeamError as e:
         failure = Failure.from_exception(e)
         return failure, failure
@@ -79,9 +83,20 @@ def _worst_case(up, K, analysis):
         return Failure.from_exception(e)
 
 
+def contradicts(margin, performance) -> bool:
+    """Whether a robust-stability margin's verified lower bound on mu exceeds a
+    robust-performance upper peak (robust performance implies robust stability, so the
+    robust-performance mu is at least the stability one at every frequency): the
+    performance sweep then missed the destabilizing set between its grid points."""
+    lo, up = getattr(margin, "peak_lower", None), getattr(performance, "peak_upper", None)
+    return lo is not None and up is not None and lo > up * (1 + 1e-9)
+
+
 def task(kind, up, K, weight, analysis):
-    """The analysis ``kind`` ("rs", "rp", "wc" or ("rs1", path)) of controller ``K``."""
-    if isinstance(kind, tuple):      # ("rs1", path): one physical parameter alone
+    """The analysis ``kind`` of controller ``K``: "rs", "rp", "wc", ("rs1", path) (one
+    physical parameter alone) or ("rp", margin) (robust performance with the destabilizing
+    values of a robust-stability margin)."""
+    if isinstance(kind, tuple) and kind[0] == "rs1":
         return _one_parameter(up, kind[1], K, analysis)
     if isinstance(up, tuple):        # in a worker process: rebuild from picklable parts
 
@@ -91,6 +106,8 @@ def task(kind, up, K, weight, analysis):
         return _robust_stability(up, K, analysis)
     if kind == "wc":
         return _worst_case(up, K, analysis)
+    if isinstance(kind, tuple):      # ("rp", margin)
+        return _robust_performance(up, K, weight, analysis, stability=kind[1])
     return _robust_performance(up, K, weight, analysis)
 
 
