@@ -159,3 +159,49 @@ def test_study_example_round_trips_and_tables_validate():
         with pytest.raises(sb.ConfigError) as info:
             study_from_dict(data)
         assert info.value.field == field, str(info.value)
+
+
+@pytest.mark.parametrize("analysis, field", [
+    ({"band_rad_s": [1.0, 2.0, 3.0]}, "analysis.band_rad_s"),
+    ({"band_rad_s": [1.0]}, "analysis.band_rad_s"),
+    ({"n_frequencies": 100_000_000}, "analysis.n_frequencies"),
+    ({"samples": 1_000_000_000}, "analysis.samples"),
+    ({"truth_elements": 1_000_000}, "analysis.truth_elements"),
+    ({"convergence_elements": [4, 1_000_000]}, "analysis.convergence_elements[1]"),
+    ({"dt": 1e-12}, "analysis.dt"),
+])
+def test_study_analysis_limits_name_the_analysis_field(analysis, field):
+    """Found by a new-user review: these crashed (unpacking, out of memory) or were reported
+    as beam.n_elements / dt after the model and design phases."""
+    from smartbeam.io.study_config import study_from_dict
+
+    with pytest.raises(sb.ConfigError) as info:
+        study_from_dict({"analysis": analysis})
+    assert info.value.field == field, str(info.value)
+
+
+@pytest.mark.parametrize("load, field", [
+    ({"kind": "impulse", "node": 100}, "loads.tap.node"),
+    ({"kind": "impulse", "node": 0}, "loads.tap.node"),        # the clamped node
+    ({"kind": "sinusoid", "amplitude": 1.0, "frequency": 3.0, "nodes": [1, 99]},
+     "loads.tap.nodes"),
+])
+def test_load_nodes_are_checked_on_the_design_mesh_before_the_designs(load, field):
+    from smartbeam.io.study_config import study_from_dict
+    from smartbeam.study.run import _check_loads
+
+    s = study_from_dict({"loads": {"tap": load}})
+    with pytest.raises(sb.ConfigError) as info:
+        _check_loads(s, sb.assemble(s.beam))
+    assert info.value.field == field, str(info.value)
+
+
+def test_load_case_fields_missing_or_unknown_are_named():
+    from smartbeam.study.spec import LoadCase
+
+    with pytest.raises(sb.ConfigError) as info:
+        LoadCase("tap", "sinusoid", (("frequency", 3.0),)).build()
+    assert info.value.field == "loads.tap.amplitude" and "required" in str(info.value)
+    with pytest.raises(sb.ConfigError) as info:
+        LoadCase("tap", "impulse", (("force", 1.0), ("frequency", 3.0))).build()
+    assert info.value.field == "loads.tap.frequency" and "not a field" in str(info.value)

@@ -28,6 +28,8 @@ __all__ = [
 
 THEORIES = ("euler-bernoulli", "timoshenko")
 BOUNDARIES = ("clamped-free", "simply-supported", "clamped-clamped")
+#: most elements of a mesh (the design, truth and convergence models of a study)
+MAX_ELEMENTS = 200_000
 
 
 def check_number(path: str, value, *, positive=True, allow_zero=False, unit="") -> float:
@@ -309,8 +311,8 @@ class SmartBeam:
         n = self.n_elements
         if isinstance(n, bool) or not isinstance(n, int) or n < 1:
             raise ConfigError("beam.n_elements", n, "must be an integer >= 1")
-        if n > 200_000:
-            raise ConfigError("beam.n_elements", n, "is too large (at most 200000)")
+        if n > MAX_ELEMENTS:
+            raise ConfigError("beam.n_elements", n, f"is too large (at most {MAX_ELEMENTS})")
         if self.theory not in THEORIES:
             raise ConfigError("beam.theory", self.theory, f"must be one of {THEORIES}")
         if self.boundary not in BOUNDARIES:

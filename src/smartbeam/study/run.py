@@ -18,6 +18,7 @@ from .._threads import with_blas_threads
 from .._version import __version__
 from ..beam.assembly import assemble
 from ..errors import Failure
+from ..simulation._structure import resolve_nodes
 from ..simulation.simulate import simulate_many
 from ..systems._ss import held_system
 from ..systems.lft import lft_arrays
@@ -67,8 +68,18 @@ def _provenance(study: Study) -> dict:
             "numerics": numerics_fingerprint()}
 
 
+def _check_loads(study, model) -> None:
+    """Every load's nodes exist (with a free transverse DOF) on the design mesh: a
+    ConfigError naming ``loads.<name>.node(s)`` now, not when the simulations start."""
+    for case in study.loads:
+        load = case.build()
+        field = "node" if case.kind == "impulse" else "nodes"
+        resolve_nodes(model, load.nodes, f"loads.{case.name}.{field}")
+
+
 def _model_phase(study):
     model = assemble(study.beam)
+    _check_loads(study, model)
     truth = assemble(replace(study.beam, n_elements=study.analysis.truth_elements))
     conv = {n: assemble(replace(study.beam, n_elements=n)).natural_frequencies(4)
             for n in study.analysis.convergence_elements}

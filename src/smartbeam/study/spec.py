@@ -10,14 +10,15 @@ own values in :meth:`Study.assumptions` (the paper study's are in
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 from typing import Literal
 
 from ..beam.assembly import assemble
 from ..beam.paper import paper_beam
-from ..beam.spec import SmartBeam, check_number
+from ..beam.spec import MAX_ELEMENTS, SmartBeam, check_number
 from ..errors import ConfigError
 from ..simulation.loads import Impulse, PeriodicImpulse, Sinusoid, WhiteNoise
+from ..simulation.simulate import MAX_STEPS
 from .assumptions import assumption_texts
 
 __all__ = ["Study", "Weights", "H2Design", "HinfDesign", "KsDesign", "MusynDesign", "DVFDesign",
@@ -255,8 +256,17 @@ class LoadCase:
         except ConfigError as e:
             field_name = e.field.split(".")[-1]
             raise ConfigError(f"loads.{self.name}.{field_name}", e.value, e.reason) from None
-        except TypeError as e:
-            raise ConfigError(f"loads.{self.name}", dict(self.params), str(e)) from None
+        except TypeError:
+            names = [f.name for f in fields(cls)]
+            given = dict(self.params)
+            for k in given:
+                if k not in names:
+                    raise ConfigError(f"loads.{self.name}.{k}", given[k], "is not a field of "
+                                      f"a {self.kind} load ({', '.join(names)})") from None
+            missing = [f.name for f in fields(cls) if f.name not in given
+                       and f.default is MISSING]
+            raise ConfigError(f"loads.{self.name}.{missing[0] if missing else 'params'}",
+                              None, f"is required for a {self.kind} load") from None
 
 
 def _paper_load_cases(f1: float) -> tuple[LoadCase, ...]:
@@ -267,6 +277,10 @@ def _paper_load_cases(f1: float) -> tuple[LoadCase, ...]:
                  (("amplitude", 0.25), ("period", 0.4), ("duration", 0.05))),
         LoadCase("white_noise", "white-noise", (("intensity", 1.0), ("seed", 0))),
     )
+
+
+#: largest counts of :class:`Analysis` (a mesh, a frequency grid, Monte Carlo samples)
+_MAX_COUNTS = {"truth_elements": MAX_ELEMENTS, "n_frequencies": 20_000, "samples": 1_000_000}
 
 
 @dataclass(frozen=True)
@@ -294,26 +308,36 @@ class Analysis:
     certify_axis: bool = False
 
     def __post_init__(self):
-        lo, hi = (check_number(f"analysis.band_rad_s[{i}]", v)
-                  for i, v in enumerate(self.band_rad_s))
+        band = self.band_rad_s
+        if isinstance(band, str) or not hasattr(band, "__len__") or len(band) != 2:
+            raise ConfigError("analysis.band_rad_s", band, "must be [low, high] in rad/s")
+        lo, hi = (check_number(f"analysis.band_rad_s[{i}]", v) for i, v in enumerate(band))
         if not lo < hi:
-            raise ConfigError("analysis.band_rad_s", self.band_rad_s,
-                              "must be [low, high] with low < high")
+            raise ConfigError("analysis.band_rad_s", band, "must be [low, high] with low < high")
         for k in ("truth_elements", "n_frequencies", "samples", "seed"):
             v = getattr(self, k)
             if isinstance(v, bool) or not isinstance(v, int) or v < (0 if k == "seed" else 1):
                 raise ConfigError(f"analysis.{k}", v, "must be a positive integer")
+            if v > _MAX_COUNTS.get(k, v):
+                raise ConfigError(f"analysis.{k}", v, f"is too large (at most {_MAX_COUNTS[k]})")
         check_number("analysis.t_end", self.t_end, unit="s")
         if self.dt is not None:
             check_number("analysis.dt", self.dt, unit="s")
             if self.dt >= self.t_end:
                 raise ConfigError("analysis.dt", self.dt,
                                   f"must be < analysis.t_end = {self.t_end}")
+            if self.t_end / self.dt > MAX_STEPS:
+                raise ConfigError("analysis.dt", self.dt, f"gives t_end / dt = "
+                                  f"{self.t_end / self.dt:.3g} steps, more than {MAX_STEPS}; "
+                                  "use a larger dt or a shorter t_end")
         check_number("analysis.voltage_limit", self.voltage_limit, unit="V")
         check_number("analysis.mu_time_limit", self.mu_time_limit, unit="s")
         for i, n in enumerate(self.convergence_elements):
             if isinstance(n, bool) or not isinstance(n, int) or n < 1:
                 raise ConfigError(f"analysis.convergence_elements[{i}]", n, "must be >= 1")
+            if n > MAX_ELEMENTS:
+                raise ConfigError(f"analysis.convergence_elements[{i}]", n,
+                                  f"is too large (at most {MAX_ELEMENTS})")
 
 
 @dataclass(frozen=True)
