@@ -78,6 +78,29 @@ def test_bad_toml_and_bad_format_exit_2_with_one_line(tmp_path, capsys):
     assert not (tmp_path / "x").exists() and not (tmp_path / "y").exists()
 
 
+@pytest.mark.parametrize("command", ["run", "sweep"])
+def test_output_under_a_file_or_where_nothing_can_be_created_exits_2(tmp_path, capsys,
+                                                                    command):
+    """Found by a new-user review: a traceback (NotADirectoryError, FileNotFoundError from
+    mkdtemp), or 'does not exist' for a parent that is a file."""
+    from pathlib import Path
+
+    afile = tmp_path / "afile.toml"
+    afile.write_text("")
+    sweep = Path(__file__).parents[1] / "examples" / "sweep-uncertainty.toml"
+    head = ["run"] if command == "run" else ["sweep", str(sweep), "--workers", "0"]
+    cases = [(afile / "out", "is a file, not a folder"), (afile, "is not a folder")]
+    if os.path.isdir("/proc") and not os.path.exists("/proc/smartbeam-x"):
+        cases.append((Path("/proc/smartbeam-x"), "cannot create"))
+    for out, text in cases:
+        if command == "run" and out == afile:
+            continue                 # run: an existing -o needs --force first
+        assert main([*head, "-o", str(out), "--quiet"]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and text in err[0], err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["afile.toml"]
+
+
 def test_failed_design_is_reported_and_exits_1(study_toml, tmp_path, stubs, monkeypatch,
                                                capsys):
     from smartbeam.errors import InfeasibleError

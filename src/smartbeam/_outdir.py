@@ -46,10 +46,31 @@ def check_outdir(path, force: bool = False) -> Path:
                           "another folder")
     if p.exists() and not p.is_dir():
         raise ConfigError("-o", str(p), "exists and is not a folder")
-    parent = p.resolve().parent
-    if not parent.is_dir():
-        raise ConfigError("-o", str(p), f"its parent folder {parent} does not exist")
+    check_parent(p)
     return p
+
+
+def check_parent(p: Path, field: str = "-o") -> None:
+    """The folder that will hold ``p`` exists, is a folder and is writable (else a
+    ConfigError naming ``field``)."""
+    parent = Path(os.path.abspath(p)).parent
+    ancestor = next((a for a in (parent, *parent.parents) if a.exists()), None)
+    if ancestor is not None and not ancestor.is_dir():
+        raise ConfigError(field, str(p), f"{ancestor} is a file, not a folder")
+    if not parent.is_dir():
+        raise ConfigError(field, str(p), f"its parent folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(field, str(p), f"cannot write in {parent}")
+
+
+def make_temporary(prefix: str, parent: Path, field: str = "-o", shown=None) -> Path:
+    """A new private folder in ``parent`` (``tempfile.mkdtemp``), or a ConfigError naming
+    ``field`` (and the path ``shown``) when the file system refuses it."""
+    try:
+        return Path(tempfile.mkdtemp(prefix=prefix, dir=parent))
+    except OSError as e:
+        raise ConfigError(field, str(shown or parent),
+                          f"cannot create a folder in {parent}: {e.strerror or e}") from None
 
 
 def _rename_noreplace(src: Path, dst: Path) -> bool:
@@ -124,7 +145,7 @@ def atomic_outdir(target=None, force: bool = False):
     if not unique:
         check_outdir(target, force)
     parent = target.resolve().parent
-    tmp = Path(tempfile.mkdtemp(prefix=f".{target.name}.partial-", dir=parent))
+    tmp = make_temporary(f".{target.name}.partial-", parent, shown=target)
     mask = os.umask(0)
     os.umask(mask)
     os.chmod(tmp, 0o777 & ~mask)                # mkdtemp makes it private (0700)

@@ -38,6 +38,19 @@ def _connect(address: str):
         client.close()
 
 
+def _check_output(out: Path) -> None:
+    """The sweep's folder (new, or an earlier run's to resume) can be created and written."""
+    from .._outdir import check_parent
+
+    if out.exists() and not out.is_dir():
+        raise ConfigError("-o", str(out), "exists and is not a folder")
+    check_parent(out)
+    try:
+        out.mkdir(exist_ok=True)
+    except OSError as e:
+        raise ConfigError("-o", str(out), f"cannot create it: {e.strerror or e}") from None
+
+
 def _cmd_sweep(args) -> int:
     if args.scheduler is not None and "://" not in args.scheduler:
         raise ConfigError("--scheduler", args.scheduler, "must be a scheduler address such "
@@ -50,6 +63,7 @@ def _cmd_sweep(args) -> int:
 
     spec = load_sweep(args.sweep)
     out = Path(args.output) if args.output else default_output(args.sweep)
+    _check_output(out)
     where = (f"scheduler {args.scheduler}" if args.scheduler else "this process"
              if args.workers == 0 else f"a local cluster of {args.workers or 'all'} workers")
     if not args.quiet:
