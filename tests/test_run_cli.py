@@ -187,3 +187,25 @@ def test_sigterm_cleans_up_like_ctrl_c(tmp_path, when):
     for pid in left:
         os.kill(pid, signal.SIGKILL)
     assert left == []
+
+
+def test_signals_are_held_while_the_render_pool_forks():
+    """A SIGTERM that lands while the figure pool forks its workers used to be raised inside
+    an at-fork callback, where Python ignores exceptions: the run went on and exited 0
+    (seen once in ten runs of the figures case above). Held, it is raised when the fork is
+    done."""
+    from smartbeam._cli_common import Terminated, _raise_terminated
+    from smartbeam.report.write import _held_signals
+
+    old = signal.signal(signal.SIGTERM, _raise_terminated)
+    reached = False
+    try:
+        with pytest.raises(Terminated):
+            with _held_signals():
+                os.kill(os.getpid(), signal.SIGTERM)
+                time.sleep(0.05)
+                reached = True            # not raised inside: held
+    finally:
+        signal.signal(signal.SIGTERM, old)
+    assert reached
+    assert signal.SIGTERM not in signal.pthread_sigmask(signal.SIG_BLOCK, [])

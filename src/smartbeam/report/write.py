@@ -6,6 +6,7 @@ whatever folder it is given, so a caller that wants atomicity passes the tempora
 
 from __future__ import annotations
 
+import contextlib
 import multiprocessing as mp
 import signal
 import time
@@ -49,10 +50,27 @@ def _render_one(i: int) -> bytes:
     return figure_png(_PENDING[i].figure)
 
 
+_HELD = {signal.SIGINT, signal.SIGTERM}
+
+
 def _default_sigterm() -> None:
     """A forked renderer dies quietly of SIGTERM (the pool's way of stopping it) instead of
-    inheriting the command's handler, which raises to clean up the command's output."""
+    inheriting the command's handler, which raises to clean up the command's output; the
+    signals held while it was forked (:func:`_held_signals`) are delivered from here on."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)
+
+
+@contextlib.contextmanager
+def _held_signals():
+    """SIGINT and SIGTERM held (delivered on exit) while the pool forks its workers: the
+    command's handler raises to clean up, and raised inside an at-fork callback (where
+    Python ignores exceptions) it would be lost and the run would go on."""
+    old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    try:
+        yield
+    finally:
+        signal.pthread_sigmask(signal.SIG_SETMASK, old)
 
 
 def _render(entries):
@@ -63,12 +81,15 @@ def _render(entries):
     n = min(usable_cores(), len(entries))
     if n < 2 or "fork" not in mp.get_all_start_methods() or mp.current_process().daemon:
         return [figure_png(e.figure) for e in entries]
-    _PENDING = list(entries)
+    _PENDING, pool = list(entries), None
     try:
-        with mp.get_context("fork").Pool(n, initializer=_default_sigterm) as pool:
-            return pool.map(_render_one, range(len(entries)), chunksize=1)
+        with _held_signals():
+            pool = mp.get_context("fork").Pool(n, initializer=_default_sigterm)
+        return pool.map(_render_one, range(len(entries)), chunksize=1)
     finally:
         _PENDING = []
+        if pool is not None:          # also when a held signal raises as it is delivered
+            pool.terminate()
 
 
 def _report(result, folder: Path, summary: dict, svg: bool, progress, timings) -> list[Path]:
