@@ -193,7 +193,7 @@ def test_signals_are_held_while_the_render_pool_forks():
     """A SIGTERM that lands while the figure pool forks its workers used to be raised inside
     an at-fork callback, where Python ignores exceptions: the run went on and exited 0
     (seen once in ten runs of the figures case above). Held, it is raised when the fork is
-    done."""
+    done, by the handler it had."""
     from smartbeam._cli_common import Terminated, _raise_terminated
     from smartbeam.report.write import _held_signals
 
@@ -208,4 +208,4 @@ def test_signals_are_held_while_the_render_pool_forks():
     finally:
         signal.signal(signal.SIGTERM, old)
     assert reached
-    assert signal.SIGTERM not in signal.pthread_sigmask(signal.SIG_BLOCK, [])
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -9,6 +9,7 @@ from __future__ import annotations
 import contextlib
 import multiprocessing as mp
 import signal
+import threading
 import time
 from pathlib import Path
 
@@ -50,27 +51,35 @@ def _render_one(i: int) -> bytes:
     return figure_png(_PENDING[i].figure)
 
 
-_HELD = {signal.SIGINT, signal.SIGTERM}
-
-
 def _default_sigterm() -> None:
     """A forked renderer dies quietly of SIGTERM (the pool's way of stopping it) instead of
-    inheriting the command's handler, which raises to clean up the command's output; the
-    signals held while it was forked (:func:`_held_signals`) are delivered from here on."""
+    inheriting the command's handler, which raises to clean up the command's output; Ctrl-C
+    gets Python's usual handler back (the fork happened under :func:`_held_signals`)."""
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
-    signal.pthread_sigmask(signal.SIG_UNBLOCK, _HELD)
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 
 @contextlib.contextmanager
 def _held_signals():
-    """SIGINT and SIGTERM held (delivered on exit) while the pool forks its workers: the
-    command's handler raises to clean up, and raised inside an at-fork callback (where
-    Python ignores exceptions) it would be lost and the run would go on."""
-    old = signal.pthread_sigmask(signal.SIG_BLOCK, _HELD)
+    """SIGINT and SIGTERM recorded, not handled, while the pool forks its workers, and
+    delivered again to the handlers they had once it is done: a handler that raises (the
+    command's clean-up, or Ctrl-C's KeyboardInterrupt) would otherwise run inside an at-fork
+    callback, where Python ignores the exception, and the run would go on. (Blocking the
+    signals would not do: another thread takes them, and the main thread still runs the
+    handler at its next instruction.)"""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    got: list = []
+    old = {s: signal.signal(s, lambda signum, frame: got.append(signum))
+           for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, h in old.items():
+            signal.signal(s, h)
+        for s in dict.fromkeys(got):
+            signal.raise_signal(s)
 
 
 def _render(entries):
