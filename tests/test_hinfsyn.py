@@ -181,10 +181,21 @@ def test_backoff_designs_above_the_optimum():
     assert r.achieved <= r.gamma
 
 
-def test_bad_arguments_are_config_errors():
-    for kw in (dict(rtol=0.0), dict(gamma=-1.0), dict(backoff=0.9), dict(gamma=(3, 2))):
-        with pytest.raises(ConfigError):
-            sb.hinfsyn(zdg_19_1(), 1, 1, **kw)
+@pytest.mark.parametrize("kw, field", [
+    (dict(rtol=0.0), "rtol"), (dict(gamma=-1.0), "gamma"), (dict(backoff=0.9), "backoff"),
+    (dict(gamma=(3, 2)), "gamma"),
+    # found by a new-user review: accepted silently, or a ConvergenceError
+    (dict(backoff=float("inf")), "backoff"), (dict(backoff=True), "backoff"),
+    (dict(gamma="0.1"), "gamma"), (dict(gamma=("1", 2)), "gamma"),
+    (dict(gamma=5.0, backoff=1.05), "backoff"),
+    (dict(max_iter=0), "max_iter"), (dict(max_iter=-1), "max_iter"),
+    (dict(max_iter=2.5), "max_iter"), (dict(max_time=-1.0), "max_time"),
+    (dict(max_time=float("nan")), "max_time"),
+])
+def test_bad_arguments_are_config_errors(kw, field):
+    with pytest.raises(ConfigError) as info:
+        sb.hinfsyn(zdg_19_1(), 1, 1, **kw)
+    assert info.value.field == field
 
 
 def test_regularize_makes_a_singular_problem_solvable_and_reports_eps():

@@ -275,3 +275,23 @@ def test_the_study_h2_loop_is_certified_on_the_whole_axis_at_1_05_times_its_peak
     assert m.guaranteed, m.guarantee
     assert m.certified_level <= 1.05 * m.peak_upper * (1 + 1e-12), m.guarantee
     assert m.margin[0] == pytest.approx(1 / m.certified_level, rel=1e-12)
+
+
+def test_api_inputs_found_by_a_new_user_review_are_config_errors():
+    """sample_robustness(seed=-1) raised numpy's ValueError, robstab(up, "K") a float
+    conversion error; simulate's controller_form="bogus" and time_limit=nan were accepted."""
+    model = sb.assemble(sb.paper_beam()).reduced(1)
+    up = sb.uncertain_plant(model, sb.ParametricUncertainty(stiffness=0.1))
+    with pytest.raises(sb.ConfigError) as info:
+        sb.sample_robustness(up, 0.1 * np.eye(4), n=4, seed=-1)
+    assert info.value.field == "seed"
+    for K in ("K", [["a"]]):
+        with pytest.raises(sb.ConfigError) as info:
+            sb.robstab(up, K)
+        assert info.value.field == "controller"
+    for kw, field in ((dict(controller_form="bogus"), "controller_form"),
+                      (dict(time_limit=float("nan")), "time_limit"),
+                      (dict(time_limit=-1.0), "time_limit")):
+        with pytest.raises(sb.ConfigError) as info:
+            sb.simulate(model, sb.Impulse(force=1.0), t_end=0.01, dt=1e-3, **kw)
+        assert info.value.field == field

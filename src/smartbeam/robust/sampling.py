@@ -222,6 +222,11 @@ def sample_robustness(uncertain_plant: UncertainPlant, controller, n: int = 1000
         raise ConfigError("uncertain_plant", type(up).__name__, "must be an UncertainPlant")
     if isinstance(n, bool) or not isinstance(n, int | np.integer) or n < 1:
         raise ConfigError("n", n, "must be a positive integer")
+    rngs = (np.random.Generator, np.random.BitGenerator, np.random.SeedSequence)
+    if seed is not None and not isinstance(seed, rngs) and (
+            isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0):
+        raise ConfigError("seed", seed, "must be an integer >= 0, a numpy Generator, or None "
+                          "(fresh entropy)")
     if not (np.isfinite(box) and box > 0):
         raise ConfigError("box", box, "must be > 0 (units of the uncertainty box)")
     if not up.channels:

@@ -235,6 +235,7 @@ class _Setup:
             sampling_note=getattr(self, "note", ""))
 
     def run(self, name, K, check_stability, time_limit, form):
+        _check_run_options(time_limit, form)
         d = self.discretize(name, K, form)
         check = (self.model is not self.design) if check_stability is None else bool(
             check_stability)
@@ -246,6 +247,16 @@ class _Setup:
             warnings.warn(f"the closed loop diverged at t = {bad_at * self.dt:.4g} s "
                           "(histories are NaN after it): it is unstable", stacklevel=3)
         return self.result(out, bad_at, stable, rho)
+
+
+def _check_run_options(time_limit, form) -> None:
+    if time_limit is not None and not (isinstance(time_limit, int | float)
+                                       and not isinstance(time_limit, bool)
+                                       and 0 < time_limit < math.inf):
+        raise ConfigError("time_limit", time_limit, "must be a positive number of seconds "
+                          "or None (no limit)")
+    if form not in ("auto", "modal", "dense"):
+        raise ConfigError("controller_form", form, 'must be "auto", "modal" or "dense"')
 
 
 @with_blas_threads

@@ -15,6 +15,7 @@ at most ``gamma * (1 + rtol)``.
 from __future__ import annotations
 
 import math
+import numbers
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
@@ -138,24 +139,35 @@ class HinfResult(SummaryRepr, Frozen):
         return s
 
 
-def _check_args(gamma, rtol, backoff):
-    if not (isinstance(rtol, int | float) and 1e-12 <= rtol <= 0.5):
+def _real(x) -> bool:
+    return isinstance(x, numbers.Real) and not isinstance(x, bool)
+
+
+def _check_args(gamma, rtol, backoff, max_iter=100, max_time=300.0):
+    if not (_real(rtol) and 1e-12 <= rtol <= 0.5):
         raise ConfigError("rtol", rtol, "must be a number in [1e-12, 0.5]")
-    if backoff is not None and not (isinstance(backoff, int | float) and backoff >= 1):
-        raise ConfigError("backoff", backoff, "must be a number >= 1 (e.g. 1.05)")
+    if backoff is not None and not (_real(backoff) and 1 <= backoff < math.inf):
+        raise ConfigError("backoff", backoff, "must be a finite number >= 1 (e.g. 1.05)")
+    if not (isinstance(max_iter, numbers.Integral) and not isinstance(max_iter, bool)
+            and max_iter >= 1):
+        raise ConfigError("max_iter", max_iter, "must be an integer >= 1")
+    if not (_real(max_time) and 0 < max_time < math.inf):
+        raise ConfigError("max_time", max_time, "must be a positive finite number of seconds")
     if gamma is None:
         return None, None
     if isinstance(gamma, tuple | list):
-        if len(gamma) != 2:
-            raise ConfigError("gamma", gamma, "a range must be a pair (gmin, gmax)")
+        if len(gamma) != 2 or not all(_real(g) for g in gamma):
+            raise ConfigError("gamma", gamma, "a range must be a pair of numbers (gmin, gmax)")
         lo, hi = (float(g) for g in gamma)
         if not (0 <= lo < hi < math.inf):
             raise ConfigError("gamma", gamma, "need 0 <= gmin < gmax < inf")
         return lo, hi
-    g = float(gamma)
-    if not (0 < g < math.inf):
+    if not _real(gamma) or not 0 < float(gamma) < math.inf:
         raise ConfigError("gamma", gamma, "must be a positive finite number")
-    return g, g
+    if backoff is not None and backoff > 1:
+        raise ConfigError("backoff", backoff, f"applies to the optimal level (gamma=None or a "
+                          f"range); with gamma = {gamma} given, pass gamma={gamma} * {backoff}")
+    return float(gamma), float(gamma)
 
 
 def _start(pn: norm_.Parts, parrott: float) -> float:
@@ -261,7 +273,7 @@ def hinfsyn(P, nmeas=None, ncon=None, gamma=None, rtol=1e-4, regularize=False, b
     Systems & Control Letters 11 (1988) 167-172; Safonov, Limebeer & Chiang, Int. J. Control
     50 (1989) 2467-2488; Zhou, Doyle & Glover, Robust and Optimal Control (1996), ch. 16-17.
     """
-    glo, ghi = _check_args(gamma, rtol, backoff)
+    glo, ghi = _check_args(gamma, rtol, backoff, max_iter, max_time)
     _, blocks = partition(P, nmeas, ncon)
     p = norm_.Parts.of(blocks)
     nmeas, ncon = p.C2.shape[0], p.B2.shape[1]

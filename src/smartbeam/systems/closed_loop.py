@@ -18,8 +18,14 @@ DESIGN_MODEL_NOTE = ("mu-analysis runs on the design model ({n} coordinates), as
 
 def controller_arrays(K, ny: int, nu: int) -> StateSpaceArrays:
     """The controller as arrays, checked to map the plant's ny measurements to nu controls."""
+    if isinstance(K, str | bytes):
+        raise ConfigError("controller", K, "must be a system (control.StateSpace, "
+                          "(A, B, C, D)) or a gain matrix, not text")
     if np.isscalar(K) or isinstance(K, np.ndarray):
-        Dk = np.atleast_2d(np.asarray(K, dtype=float))
+        try:
+            Dk = np.atleast_2d(np.asarray(K, dtype=float))
+        except (TypeError, ValueError):
+            raise ConfigError("controller", K, "must be a gain matrix of numbers") from None
         K = (np.zeros((0, 0)), np.zeros((0, Dk.shape[1])), np.zeros((Dk.shape[0], 0)), Dk)
     k = as_arrays(K, "controller")
     if (k.noutputs, k.ninputs) != (nu, ny):
