@@ -212,3 +212,26 @@ def test_a_script_without_a_main_guard_still_gets_its_results(tmp_path):
     K = sb.h2syn(sb.plant(model)).K
     serial = mu_analyses(up, {"H2": K}, 0.5, paper_study().analysis, {}, workers=1)[0]
     assert line == f"RESULT {serial['H2'].margin!r} True []"
+
+
+def test_a_broken_pool_says_why_from_the_exit_codes():
+    """A worker killed from outside (the command being stopped: `timeout` signals the whole
+    process group) is not blamed on a missing __main__ guard; the message has no doubled
+    "smartbeam:" prefix (the CLI adds one)."""
+    from types import SimpleNamespace
+
+    def pool(*codes):
+        procs = {i: SimpleNamespace(exitcode=c, join=lambda timeout=None: None)
+                 for i, c in enumerate(codes)}
+        return SimpleNamespace(_processes=procs)
+
+    phase = MuPhase(1)
+    phase._ex = pool(-15, -15)
+    assert phase._why_broken() == "a worker was killed by signal 15"
+    phase._ex = pool(1, -15)                    # one stopped by itself, the rest terminated
+    assert "__main__" in phase._why_broken()
+    phase._ex = None
+    assert "__main__" in phase._why_broken()
+    with pytest.warns(UserWarning) as w:
+        phase._broken()
+    assert not str(w[0].message).startswith("smartbeam")

@@ -339,10 +339,23 @@ class MuPhase:
     def _broken(self) -> None:
         if not self._warned:
             self._warned = True
-            warnings.warn("smartbeam: the mu worker processes stopped (a script that starts "
-                          "a study must guard its top level with `if __name__ == "
-                          "'__main__':`, since each worker re-imports it); the analyses run "
-                          "in this process instead, with the same numbers", stacklevel=4)
+            warnings.warn(f"the mu worker processes stopped ({self._why_broken()}); the "
+                          "analyses run in this process instead, with the same numbers",
+                          stacklevel=4)
+
+    def _why_broken(self) -> str:
+        """Why the pool broke, from its workers' exit codes: a signal from outside (e.g. the
+        whole command being stopped), or a worker that exited (most often a script without
+        the ``__main__`` guard, which each worker re-imports)."""
+        procs = list((getattr(self._ex, "_processes", None) or {}).values())
+        for p in procs:
+            p.join(timeout=1.0)           # a broken pool's workers are exiting: their codes
+        codes = [p.exitcode for p in procs if p.exitcode is not None]
+        signals = sorted({-c for c in codes if c < 0})
+        if signals and not any(c >= 0 for c in codes):    # none stopped by itself
+            return "a worker was killed by signal " + ", ".join(map(str, signals))
+        return ("a script that starts a study must guard its top level with `if __name__ == "
+                "'__main__':`, since each worker re-imports it")
 
     @property
     def timings(self) -> dict:
