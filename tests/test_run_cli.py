@@ -65,6 +65,10 @@ def test_json_only_and_existing_outdir_needs_force(study_toml, tmp_path, stubs, 
     assert main(["run", str(study_toml), "-o", str(out), "--format", "json", "--force",
                  "--quiet"]) == 0
     assert (out / "summary.json").stat().st_mtime_ns != mtime
+    capsys.readouterr()
+    assert main(["run", str(study_toml), "-o", str(out), "--format", "json", "--force"]) == 0
+    err = capsys.readouterr().err
+    assert "claims" in err and "report.html" not in err   # none written (a new-user review)
 
 
 def test_bad_toml_and_bad_format_exit_2_with_one_line(tmp_path, capsys):

@@ -407,3 +407,17 @@ def test_cli_runs_on_a_dask_scheduler_with_two_workers_on_loopback(tmp_path):
     finally:
         _stop(procs[::-1])
         log.close()
+
+
+def test_progress_counts_no_point_running_once_none_is_pending():
+    """The running count is refreshed once a second; the bar read '15/15 done, 0 failed,
+    1 running' after the last point (a new-user review)."""
+    import time as _time
+
+    from smartbeam.sweep.run import _Loop
+
+    loop = _Loop.__new__(_Loop)
+    loop._running, loop._checked, loop.pending = 1, _time.monotonic(), {}
+    assert loop.running() == 0
+    loop.pending = {object(): 0, object(): 1}
+    assert loop.running() == 1

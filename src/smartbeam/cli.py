@@ -132,8 +132,10 @@ def _cmd_run(args) -> int:
         sys.stderr.write(f"smartbeam: error: {key} failed: {msg}\n")
     failed = [c for c in result.claims if not c.holds]
     if failed and not args.quiet:
+        where = (" (see report.html)" if "html" in formats else
+                 " (see summary.json's claims)" if "json" in formats else "")
         sys.stderr.write(f"smartbeam: {len(failed)} of {len(result.claims)} claims of the paper "
-                         "do not hold in this run (see report.html)\n")
+                         f"do not hold in this run{where}\n")
     print(out.path)
     return 1 if result.errors else 0
 

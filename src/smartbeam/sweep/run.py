@@ -122,7 +122,7 @@ class _Loop:
     def running(self) -> int:
         now = time.monotonic()
         if now - self._checked < 1.0:
-            return self._running
+            return min(self._running, len(self.pending))   # none left: none running
         self._checked = now
         if self.dask:
             mine = {f.key for f in self.pending}
