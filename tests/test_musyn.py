@@ -181,3 +181,21 @@ def test_complex_structures_use_the_d_steps_bounds_as_the_certified_analysis():
     assert r.peak_upper == max(b.upper for b in bounds)
     assert abs(r.peak_upper / ref.max() - 1) <= 2e-3        # both within rtol of optimal
     assert 0 < lo <= r.peak_upper and lo >= 0.99 * r.peak_upper
+
+
+def test_a_long_iteration_history_prints_with_a_gap_marker():
+    """Ten iterations print the first and last four and a row naming the ones left out
+    (without it, iterations 0-3 then 6-9 read as if 4 and 5 never ran)."""
+    from dataclasses import replace
+
+    A, B, C, D = _single_block_plant()
+    B = np.hstack([np.zeros((2, 1)), B])
+    C = np.vstack([np.zeros((1, 2)), C])
+    D = np.block([[np.zeros((1, 1)), np.zeros((1, 3))], [np.zeros((3, 1)), D]])
+    r = sb.musyn((A, B, C, D), [[1, 1], [2, 2]], nmeas=1, ncon=1, max_iter=1)
+    it = r.iterations[0]
+    long = replace(r, iterations=tuple(replace(it, index=i) for i in range(10)))
+    text = repr(long)
+    assert "iteration 3" in text and "iteration 6" in text and "iteration 4 " not in text
+    assert "iterations 4..5 in .iterations" in text
+    assert len(text.splitlines()) <= 20

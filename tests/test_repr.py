@@ -78,8 +78,15 @@ def test_stability_margin(margin):
                  _g(margin.critical_frequency), "(verified)", "stiffness", "rad/s",
                  f"array({margin.upper.size},) peak")
     assert "robustly stable" in text.splitlines()[0]
-    # sigma_peak is the unstructured bound, not a frequency
-    assert f"max sigma_max, is {_g(margin.sigma_peak)}" in " ".join(text.split())
+    # sigma_peak is the unstructured bound, not a frequency; where the grid's curve stays
+    # below it, its own peak is named as the curve's (a new-user review read 826.4 beside
+    # a row "sigma_max ... peak 825.8" as a contradiction)
+    flat = " ".join(text.split())
+    assert f"the unstructured bound ||M||_inf is {_g(margin.sigma_peak)}" in flat
+    k = int(np.argmax(margin.sigma_max))
+    if not np.isclose(margin.sigma_max[k], margin.sigma_peak, rtol=1e-12, atol=0):
+        assert f"the grid's sigma_max peaks at {_g(margin.sigma_max[k])}" in flat
+    assert "the curves below: at the grid points" in flat
 
 
 def test_robust_performance(perf):

@@ -144,8 +144,11 @@ class MusynResult(SummaryRepr, Frozen):
         s.row("K", system_text(peek_system(self, "K")))
         s.row("structure", structure_text(self.structure))
         its = self.iterations
-        shown = its if len(its) <= 8 else (*its[:4], *its[-4:])
+        shown = its if len(its) <= 8 else (*its[:4], None, *its[-4:])
         for r in shown:
+            if r is None:
+                s.row("...", f"iterations {its[4].index}..{its[-5].index} in .iterations")
+                continue
             top = max(r.fit_orders) if r.fit_orders else 0
             gtop = f", G order <= {max(r.g_fit_orders)}" if r.g_fit_orders else ""
             s.row(f"iteration {r.index}", f"mu [{num(r.mu_lower)}, {num(r.mu_upper)}], "

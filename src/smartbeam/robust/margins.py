@@ -159,8 +159,9 @@ class StabilityMargin(SummaryRepr, Frozen):
             text += "; no destabilizing perturbation was found (mu lower bound 0)"
         s.text(text + ".")
         s.row("mu peak", f"upper {num(self.peak_upper)}, lower {num(self.peak_lower)} at "
-                         f"{num(self.peak_frequency)} rad/s (the unstructured bound, "
-                         f"max sigma_max, is {num(self.sigma_peak)}{self._sigma_at()})")
+                         f"{num(self.peak_frequency)} rad/s, with the refinement between grid "
+                         "points (the curves below: at the grid points); the unstructured "
+                         f"bound ||M||_inf is {num(self.sigma_peak)}{self._sigma_at()}")
         s.row("omega", array_text(self.omega, mode="range", unit="rad/s"))
         for name in ("upper", "lower", "sigma_max"):
             s.row(name, array_text(getattr(self, name), self.omega))
@@ -175,15 +176,16 @@ class StabilityMargin(SummaryRepr, Frozen):
         return s
 
     def _sigma_at(self) -> str:
-        """`` at 6617 rad/s``: where the sigma_max curve reaches ``sigma_peak`` ("" when it
-        does not, e.g. without a curve)."""
+        """`` at 6617 rad/s``: where the sigma_max curve reaches ``sigma_peak``; where and how
+        high it peaks when it stays below it; "" without a curve."""
         sig = np.asarray(self.sigma_max, float)
         if sig.size == 0 or sig.shape != np.shape(self.omega) or not np.isfinite(sig).any():
             return ""
         k = int(np.nanargmax(sig))
+        at = f" at {num(float(np.asarray(self.omega)[k]))} rad/s"
         if not np.isclose(sig[k], self.sigma_peak, rtol=1e-12, atol=0):
-            return ""
-        return f" at {num(float(np.asarray(self.omega)[k]))} rad/s"
+            return f" (the grid's sigma_max peaks at {num(float(sig[k]))}{at})"
+        return at
 
 
 def _block_values(up: UncertainPlant, delta: np.ndarray) -> dict[str, float]:

@@ -124,8 +124,9 @@ class RobustPerformance(SummaryRepr, Frozen):
         npf = "holds" if self.nominal_performance else "does NOT hold"
         s = Summary(f"RobustPerformance: {rp}; nominal performance {npf}")
         s.text(f"Robust performance mu peak [{num(self.peak_lower)}, {num(self.peak_upper)}] "
-               f"at {num(self.peak_frequency)} rad/s (< 1 certifies ||w_p S||_inf < 1 for "
-               "every parameter set in the box); nominal ||w_p S||_inf = "
+               f"at {num(self.peak_frequency)} rad/s, with the refinement between grid "
+               "points (< 1 certifies ||w_p S||_inf < 1 for every parameter set in the box; "
+               "the curves below: at the grid points); nominal ||w_p S||_inf = "
                f"{num(self.nominal_peak)} at {num(self.nominal_peak_frequency)} rad/s; "
                f"unstructured sigma_max peak {num(self.sigma_peak)}.")
         if self.band is not None:
