@@ -150,3 +150,21 @@ def test_a_failed_analysis_is_stored_as_a_failure():
     assert f.message == f"{fi['field']} = {fi['value']!r}: {fi['reason']}"
     assert error_texts(errors) == {"robust_performance.H2": f.message}
     assert not isinstance(rs["H2"], Failure)
+
+
+def test_every_error_pickles_with_its_message_and_fields():
+    """A ConfigError did not unpickle (its __init__ takes field, value, reason): raised in a
+    worker process or a Dask task it could not reach the caller."""
+    from smartbeam.errors import NO_VALUE, AssumptionError, ConfigError
+
+    errors = [ConfigError("beam.thickness", -1.0, "must be > 0"),
+              ConfigError("patches[9].d31", NO_VALUE, "the beam has 4 patches"),
+              InfeasibleError("below gamma_opt", gamma=0.1, lower_bound=0.2, stage="riccati"),
+              ConvergenceError("stopped", iterations=3, elapsed=1.5, last=(1.0, 2.0)),
+              AssumptionError("D12 rank")]
+    for e in errors:
+        back = pickle.loads(pickle.dumps(e))
+        assert type(back) is type(e) and str(back) == str(e)
+        assert dict(back.fields) == dict(e.fields)
+    assert pickle.loads(pickle.dumps(errors[1])).value is NO_VALUE
+    assert str(errors[1]) == "patches[9].d31: the beam has 4 patches"

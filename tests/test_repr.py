@@ -264,3 +264,16 @@ def test_exports():
     assert sb.RobustPerformance.__name__ == "RobustPerformance"
     assert sb.SampledRobustness.__name__ == "SampledRobustness"
     assert {"RobustPerformance", "SampledRobustness"} <= set(sb.__all__)
+
+
+def test_assumption_report_prints_each_item_and_why_one_fails():
+    P = sb.plant(sb.assemble(sb.paper_beam()).reduced(1))
+    ok = sb.check_assumptions(P)
+    text = repr(ok)
+    assert text.splitlines()[0] == "AssumptionReport: every assumption holds"
+    assert "D12 rank:" in text and "items=" not in text       # not a dataclass dump
+    A, B, C, D = (np.zeros((1, 1)) - 1, np.ones((1, 2)), np.ones((2, 1)), np.zeros((2, 2)))
+    bad = sb.check_assumptions((A, B, C, D), 1, 1)            # D12 = 0, D21 = 0
+    text = repr(bad)
+    assert "assumptions fail" in text.splitlines()[0] and "FAILS:" in text
+    assert len(text.splitlines()) <= 20

@@ -16,6 +16,7 @@ __all__ = [
     "InfeasibleError",
     "ConvergenceError",
     "Failure",
+    "NO_VALUE",
 ]
 
 
@@ -32,6 +33,32 @@ class SmartBeamError(Exception):
     def fields(self) -> MappingProxyType:
         """The structured values of this error (read-only mapping, name -> value)."""
         return MappingProxyType({k: getattr(self, k, None) for k in self._field_names})
+
+    def __reduce__(self):
+        # the subclasses' __init__ take their fields, not the message: rebuild without it (an
+        # error raised in a worker process, a Dask task, must unpickle in the caller)
+        return (_restore, (type(self), self.args, dict(self.__dict__)))
+
+
+def _restore(cls, args, state):
+    e = cls.__new__(cls)
+    Exception.__init__(e, *args)
+    e.__dict__.update(state)
+    return e
+
+
+class _NoValue:
+    """The ``value`` of a ConfigError about a field itself (a path that does not exist, a
+    field that is missing), printed as ``field: reason``."""
+
+    def __repr__(self) -> str:
+        return "NO_VALUE"
+
+    def __reduce__(self):
+        return "NO_VALUE"             # unpickles as the module's one instance
+
+
+NO_VALUE = _NoValue()
 
 
 class ConfigError(SmartBeamError, ValueError):
@@ -50,6 +77,8 @@ class ConfigError(SmartBeamError, ValueError):
     --------
     >>> str(ConfigError("beam.thickness", -0.001, "must be > 0 (metres)"))
     'beam.thickness = -0.001: must be > 0 (metres)'
+    >>> str(ConfigError("patches[9].d31", NO_VALUE, "the beam has 4 patches"))
+    'patches[9].d31: the beam has 4 patches'
     """
 
     _field_names = ("field", "value", "reason")
@@ -58,7 +87,8 @@ class ConfigError(SmartBeamError, ValueError):
         self.field = field
         self.value = value
         self.reason = reason
-        super().__init__(f"{field} = {value!r}: {reason}")
+        super().__init__(f"{field}: {reason}" if value is NO_VALUE
+                         else f"{field} = {value!r}: {reason}")
 
 
 class AssumptionError(SmartBeamError, ValueError):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import re
 from dataclasses import replace
 
-from ..errors import ConfigError
+from ..errors import NO_VALUE, ConfigError
 from .spec import SmartBeam
 
 __all__ = ["split_path", "spec_value", "with_values"]
@@ -45,24 +45,24 @@ def _target(spec: SmartBeam, path: str):
     """(owner object, attribute name, patch index or None) of a two-segment spec path."""
     parts = split_path(path) if isinstance(path, str) else None
     if parts is None or len(parts) != 2 or parts[0][0] not in _TABLES or parts[1][1] is not None:
-        raise ConfigError(path, None, "is not a dotted path of a beam field (e.g. "
+        raise ConfigError(path, NO_VALUE, "is not a dotted path of a beam field (e.g. "
                           "material.youngs_modulus, patches[0].d31)")
     (table, index), (attr, _) = parts
     if (table == "patches") != (index is not None):
-        raise ConfigError(path, None, "only patches take an index, as in patches[0].d31")
+        raise ConfigError(path, NO_VALUE, "only patches take an index, as in patches[0].d31")
     if table == "beam":
         owner = spec
     elif table == "patches":
         if index >= spec.n_patches:
-            raise ConfigError(path, None, f"the beam has {spec.n_patches} patch(es), "
+            raise ConfigError(path, NO_VALUE, f"the beam has {spec.n_patches} patch(es), "
                               f"patches[0] to patches[{spec.n_patches - 1}]")
         owner = spec.patches[index]
     else:
         owner = getattr(spec, table)
         if owner is None:
-            raise ConfigError(path, None, f"the beam has no {table} table")
+            raise ConfigError(path, NO_VALUE, f"the beam has no {table} table")
     if attr.startswith("_") or attr not in getattr(type(owner), "__dataclass_fields__", {}):
-        raise ConfigError(path, None, f"{table} has no field {attr!r}")
+        raise ConfigError(path, NO_VALUE, f"{table} has no field {attr!r}")
     return owner, attr, index
 
 

@@ -227,7 +227,8 @@ def mussv(M, blocks, *, upper: bool = True, lower: bool = True, warm_start=None,
     Returns
     -------
     MuBounds
-        ``lower <= upper <= sigma_max(M)``, both verified (see :class:`MuBounds`).
+        ``lower <= upper <= sigma_max(M) (1 + 1e-10)`` (the certificate's round-off
+        margin), both verified (see :class:`MuBounds`).
 
     Notes
     -----

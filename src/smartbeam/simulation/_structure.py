@@ -141,8 +141,9 @@ def initial_state(model, ms: ModalStructure, x0) -> np.ndarray:
         if not np.all(np.isfinite(v)):
             raise ConfigError(name, "NaN/inf", "must be finite")
         if v.size != model.n_coords:
-            raise ConfigError(name, v.size, f"must have {model.n_coords} entries (the model's "
-                              "generalized coordinates, e.g. model.static_displacement(...))")
+            raise ConfigError(name, f"{v.size} entries", f"must have {model.n_coords} entries "
+                              "(the model's generalized coordinates, e.g. "
+                              "model.static_displacement(...))")
         vecs.append(v)
     MP = ms.M @ ms.phi
     z[0::2] = ms.omega * (MP.T @ vecs[0])

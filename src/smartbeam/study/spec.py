@@ -16,7 +16,7 @@ from typing import Literal
 from ..beam.assembly import assemble
 from ..beam.paper import paper_beam
 from ..beam.spec import MAX_ELEMENTS, SmartBeam, check_number
-from ..errors import ConfigError
+from ..errors import NO_VALUE, ConfigError
 from ..simulation.loads import Impulse, PeriodicImpulse, Sinusoid, WhiteNoise
 from ..simulation.simulate import MAX_STEPS
 from .assumptions import assumption_texts
@@ -266,7 +266,7 @@ class LoadCase:
             missing = [f.name for f in fields(cls) if f.name not in given
                        and f.default is MISSING]
             raise ConfigError(f"loads.{self.name}.{missing[0] if missing else 'params'}",
-                              None, f"is required for a {self.kind} load") from None
+                              NO_VALUE, f"is required for a {self.kind} load") from None
 
 
 def _paper_load_cases(f1: float) -> tuple[LoadCase, ...]:

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .._frozen import Frozen
+from .._summary_repr import Summary, SummaryRepr
 from ..errors import AssumptionError
 from ..systems._ss import partition
 
@@ -50,11 +51,20 @@ class AssumptionItem(Frozen):
     message: str
 
 
-@dataclass(frozen=True, eq=False)
-class AssumptionReport(Frozen):
+@dataclass(frozen=True, eq=False, repr=False)
+class AssumptionReport(SummaryRepr, Frozen):
     """Outcome of :func:`check_assumptions`; ``ok`` is True when every item passed."""
 
     items: tuple[AssumptionItem, ...]
+
+    def _summary(self) -> Summary:
+        n_bad = len(self.failed)
+        s = Summary("AssumptionReport: " + ("every assumption holds" if self.ok else
+                                            f"{n_bad} of {len(self.items)} assumptions fail"))
+        for i in self.items:
+            s.row(i.name, ("ok" if i.passed else "FAILS") + (f": {i.message}" if i.message
+                                                            and not i.passed else ""))
+        return s
 
     @property
     def ok(self) -> bool:

@@ -195,9 +195,10 @@ class Structure:
 
     def check_matrix(self, M) -> np.ndarray:
         """Return ``M`` as a complex array, checked against the structure's dimensions."""
+        given = np.shape(M)
         M = np.atleast_2d(np.asarray(M, dtype=complex))
         if M.ndim != 2 or M.shape != self.m_shape:
-            raise ConfigError("M", M.shape, f"must have shape {self.m_shape} = (sum of block "
+            raise ConfigError("M", given, f"must have shape {self.m_shape} = (sum of block "
                               "column counts, sum of block row counts) for this structure")
         if not np.all(np.isfinite(M)):
             raise ConfigError("M", "non-finite", "M has NaN or infinite entries")
