@@ -89,6 +89,10 @@ def _log(out: Path) -> list[int]:
     ({"axes": {"uncertainty.mass": [0.1]}, "modes": "zip"}, "sweep.modes", "unknown key"),
     ({"mode": "grid", "axes": {"uncertainty.mass": [0.1]}}, "sweep.mode", "product"),
     ({}, "sweep.axes", "no axes"),
+    # found by a new-user review: accepted, with duplicate coordinates / all 70 points
+    ({"axes": {"uncertainty.mass": [0.1, 0.1]}}, "sweep.axes.uncertainty.mass", "repeats"),
+    ({"placement": {"candidates": 8, "choose": 4, "sample": 1000}}, "sweep.placement.sample",
+     "exceeds the 70 combinations"),
 ])
 def test_bad_sweep_files_give_clear_errors(sweep, field, words):
     with pytest.raises(ConfigError) as e:

@@ -54,6 +54,10 @@ class Placement:
                               f"must be <= candidates = {c}")
         _int("sweep.placement.sample", self.sample, 0)
         _int("sweep.placement.seed", self.seed, 0)
+        if self.sample > self.total:
+            raise ConfigError("sweep.placement.sample", self.sample,
+                              f"exceeds the {self.total} combinations of {self.choose} of {c} "
+                              "segments; sample = 0 takes every one")
         if self.sample == 0 and self.total > MAX_COMBINATIONS:
             raise ConfigError("sweep.placement", (c, self.choose),
                               f"has {self.total} combinations; set sample = n to draw n of them")

@@ -211,6 +211,12 @@ def _axes(sweep: dict, full: dict):
             raise ConfigError(f"sweep.axes.{path}", values, "must be a list of values")
         if not values:
             raise ConfigError(f"sweep.axes.{path}", values, "is empty: give at least one value")
+        seen = []
+        for v in values:
+            if v in seen:
+                raise ConfigError(f"sweep.axes.{path}", values, f"repeats the value {v!r} "
+                                  "(each point would run twice under one coordinate)")
+            seen.append(v)
         out.append((path, tuple(values)))
     for (a, _), (b, _) in itertools.permutations(out, 2):
         if b.startswith(a + ".") or b.startswith(a + "["):
