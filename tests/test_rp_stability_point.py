@@ -69,6 +69,9 @@ def test_a_stability_margin_gives_the_same_point_and_a_foreign_one_is_refused():
     none = SimpleNamespace(destabilizing_delta=None, critical_frequency=np.nan)
     assert stability_point(Md, _at(sysrp), ["p"], RS, RP, none, 1e-3, 10.0) is None
     assert stability_point(Md, _at(sysrp), ["p"], RS, RP, False, 1e-3, 10.0) is None
+    for bad in (True, "robstab"):
+        with pytest.raises(ConfigError, match="robstab's result"):
+            stability_point(Md, _at(sysrp), ["p"], RS, RP, bad, 1e-3, 10.0)
 
 
 def test_the_study_reruns_a_performance_result_its_stability_result_contradicts(monkeypatch):

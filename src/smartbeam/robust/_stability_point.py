@@ -29,7 +29,10 @@ __all__ = ["stability_point"]
 
 def _from_margin(margin, channels, sizes) -> tuple[float, np.ndarray] | None:
     """(omega_c, Delta of the uncertainty channels) of a StabilityMargin, or None."""
-    delta = getattr(margin, "destabilizing_delta", None)
+    if isinstance(margin, bool) or not hasattr(margin, "destabilizing_delta"):
+        raise ConfigError("stability", margin, "must be robstab's result for this loop, None "
+                          "(search the parameter box) or False (skip)")
+    delta = margin.destabilizing_delta
     if delta is None:
         return None
     missing = [c for c in channels if c not in delta]
@@ -47,9 +50,9 @@ def stability_point(Md, M_at, channels, blocks_rs, blocks_rp, stability, rtol: f
     from it, upper bound certified there), or None when there is none to use.
 
     ``Md``: the loop seen by the uncertainty (arrays); ``M_at(omega)``: the
-    robust-performance matrix at ``omega`` (``inf``: its feedthrough; None if it has
-    none); ``channels``: the
-    uncertain parameters' names, one per block of ``blocks_rs``. ``stability``: None
+    robust-performance matrix at ``omega`` (``inf``: its feedthrough; None if it has none);
+    ``channels``: the uncertain parameters' names, one per block of ``blocks_rs``.
+    ``stability``: None
     (search the parameter box's directions when every block is real repeated), a
     :class:`~smartbeam.robust.margins.StabilityMargin` of the same loop (its destabilizing
     values; ConfigError if they do not destabilize this loop), or False (none).
