@@ -19,6 +19,7 @@ import tempfile
 from pathlib import Path
 
 from .errors import ConfigError
+from .io.atomic import check_parent
 
 __all__ = ["atomic_outdir", "default_outdir", "check_outdir", "MAX_SUFFIX"]
 
@@ -48,19 +49,6 @@ def check_outdir(path, force: bool = False) -> Path:
         raise ConfigError("-o", str(p), "exists and is not a folder")
     check_parent(p)
     return p
-
-
-def check_parent(p: Path, field: str = "-o") -> None:
-    """The folder that will hold ``p`` exists, is a folder and is writable (else a
-    ConfigError naming ``field``)."""
-    parent = Path(os.path.abspath(p)).parent
-    ancestor = next((a for a in (parent, *parent.parents) if a.exists()), None)
-    if ancestor is not None and not ancestor.is_dir():
-        raise ConfigError(field, str(p), f"{ancestor} is a file, not a folder")
-    if not parent.is_dir():
-        raise ConfigError(field, str(p), f"its parent folder {parent} does not exist")
-    if not os.access(parent, os.W_OK | os.X_OK):
-        raise ConfigError(field, str(p), f"cannot write in {parent}")
 
 
 def make_temporary(prefix: str, parent: Path, field: str = "-o", shown=None) -> Path:

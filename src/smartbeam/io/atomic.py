@@ -7,7 +7,9 @@ import tempfile
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["atomic_path", "atomic_write"]
+from ..errors import ConfigError
+
+__all__ = ["atomic_path", "atomic_write", "check_parent"]
 
 
 @contextmanager
@@ -34,3 +36,16 @@ def atomic_write(path, data: bytes | str) -> Path:
         f.flush()
         os.fsync(f.fileno())
     return Path(path)
+
+
+def check_parent(p: Path, field: str = "-o") -> None:
+    """The folder that will hold ``p`` exists, is a folder and is writable (else a
+    ConfigError naming ``field``)."""
+    parent = Path(os.path.abspath(p)).parent
+    ancestor = next((a for a in (parent, *parent.parents) if a.exists()), None)
+    if ancestor is not None and not ancestor.is_dir():
+        raise ConfigError(field, str(p), f"{ancestor} is a file, not a folder")
+    if not parent.is_dir():
+        raise ConfigError(field, str(p), f"its parent folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise ConfigError(field, str(p), f"cannot write in {parent}")

@@ -40,7 +40,7 @@ def _connect(address: str):
 
 def _check_output(out: Path) -> None:
     """The sweep's folder (new, or an earlier run's to resume) can be created and written."""
-    from .._outdir import check_parent
+    from ..io.atomic import check_parent
 
     if out.exists() and not out.is_dir():
         raise ConfigError("-o", str(out), "exists and is not a folder")
