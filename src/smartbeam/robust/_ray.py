@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import itertools
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -28,8 +28,9 @@ from .._frozen import Frozen
 from ..systems.freqresp import freqresp
 from ._mu_lower import verify_perturbation
 from ._svd import svd
+from .mu import MuBounds, solve
 
-__all__ = ["RayResult", "ray_search"]
+__all__ = ["RayResult", "ray_search", "unit_eigenvalue", "perturbation_bounds"]
 
 _SCAN = np.array([0.01, 0.1, 0.3, 0.5, 0.7, 0.85, 1.0])
 _WELL_POSED = 1e-10       # sigma_min(I - D Delta) below this: not well posed (omega = inf)
@@ -227,11 +228,28 @@ def _certify(loop: _Loop, sys, sizes, d, t) -> RayResult | None:
     Delta = np.diag(np.repeat(delta, sizes)).astype(complex)
     Mw = (np.asarray(sys[3], complex) if not np.isfinite(omega)
           else freqresp(sys, [omega])[..., 0])
-    # put the eigenvalue of M Delta nearest 1 exactly at 1 (t absorbs the tiny offset)
-    lam = np.linalg.eigvals(Mw @ Delta)
-    j = int(np.argmin(np.abs(lam - 1.0)))
-    if abs(lam[j].imag) < 1e-6 and lam[j].real > 0:
-        Delta, delta = Delta / lam[j].real, delta / lam[j].real
+    c = unit_eigenvalue(Mw, Delta)
+    Delta, delta = Delta / c, delta / c
     if not verify_perturbation(Mw, Delta):
         return None
     return RayResult(float(np.max(np.abs(delta))), delta, omega, Delta, loop.evals)
+
+
+def unit_eigenvalue(M: np.ndarray, Delta: np.ndarray) -> float:
+    """The real eigenvalue of ``M Delta`` nearest 1, by which ``Delta`` is divided to put it
+    exactly at 1 (the size of the perturbation absorbs the tiny offset); 1.0 when the nearest
+    one is not real and positive."""
+    lam = np.linalg.eigvals(M @ Delta)
+    j = int(np.argmin(np.abs(lam - 1.0)))
+    return float(lam[j].real) if abs(lam[j].imag) < 1e-6 and lam[j].real > 0 else 1.0
+
+
+def perturbation_bounds(M: np.ndarray, blocks, Delta: np.ndarray, lo: float, rtol: float,
+                        how: str) -> MuBounds:
+    """Bounds at ``M`` from a verified destabilizing ``Delta`` of norm ``1 / lo``: lower =
+    ``lo`` with that perturbation, upper certified at ``M`` (a diagonal D-G solve stopped at
+    the lower bound, and never below it); ``how`` names where the perturbation came from."""
+    b = solve(M, blocks, lower=False, rtol=rtol, target=lo)
+    return replace(b, upper=max(b.upper, lo), lower=lo, perturbation=Delta,
+                   method=f"{b.method}; lower bound: {how}",
+                   _state=(b._state[0], Delta * b.sigma_max))

@@ -14,15 +14,13 @@ space instead.
 
 from __future__ import annotations
 
-from dataclasses import replace
-
 import numpy as np
 
 from ..errors import ConfigError
 from ..systems.blocks import RealRepeated, as_structure
 from ._mu_power import verify_perturbation
-from ._ray import ray_search
-from .mu import MuBounds, solve
+from ._ray import perturbation_bounds, ray_search, unit_eigenvalue
+from .mu import MuBounds
 
 __all__ = ["stability_point"]
 
@@ -79,18 +77,13 @@ def stability_point(Md, M_at, channels, blocks_rs, blocks_rp, stability, rtol: f
     nd, n = Drs.shape[0], M.shape[0]
     D = np.zeros((n, n), dtype=complex)
     D[:nd, :nd] = Drs
-    lam = np.linalg.eigvals(M @ D)          # the eigenvalue nearest 1 exactly at 1
-    j = int(np.argmin(np.abs(lam - 1.0)))
-    if abs(lam[j].imag) < 1e-6 and lam[j].real > 0:
-        D = D / lam[j].real
+    D = D / unit_eigenvalue(M, D)
     if not verify_perturbation(M, D):
         if stability is None:
             return None
         raise ConfigError("stability", f"destabilizing values at {omega:.6g} rad/s",
                           "do not make this loop singular: pass robstab's result for the "
                           "same uncertain plant and controller")
-    lo = 1.0 / float(np.abs(np.diag(D)).max())
-    b = solve(M, blocks_rp, lower=False, rtol=rtol, target=lo)
-    return omega, replace(b, upper=max(b.upper, lo), lower=lo, perturbation=D,
-                          method=b.method + "; lower bound: a destabilizing perturbation of "
-                          "the uncertainty channels", _state=(b._state[0], D * b.sigma_max))
+    lo = 1.0 / float(np.abs(np.diag(D)).max())     # D is diagonal (real repeated blocks)
+    return omega, perturbation_bounds(M, blocks_rp, D, lo, rtol, "a destabilizing "
+                                      "perturbation of the uncertainty channels")

@@ -18,9 +18,8 @@ from ..systems._ss import as_arrays
 from ..systems.blocks import ComplexFull, RealRepeated, as_structure
 from ..systems.closed_loop import require_stable
 from ..systems.freqresp import freqresp
-from ._ray import ray_search
+from ._ray import perturbation_bounds, ray_search
 from .guarantee import grid_only, whole_axis
-from .mu import solve
 from .mu_sweep import sweep_system
 
 __all__ = ["POLE_TOL", "lft_margin_fields", "parameter_search", "sweep_fields"]
@@ -32,8 +31,6 @@ POLE_TOL = 1e-5
 def parameter_search(Md, blocks, rtol: float, max_time: float):
     """(omega_c, MuBounds) of the smallest destabilizing real parameters found by
     :func:`~smartbeam.robust._ray.ray_search` (purely real repeated structures), or None."""
-    from dataclasses import replace
-
     st = as_structure(blocks)
     if not all(isinstance(b, RealRepeated) for b in st.blocks):
         return None
@@ -42,12 +39,8 @@ def parameter_search(Md, blocks, rtol: float, max_time: float):
         return None
     G = (np.asarray(Md[3], dtype=complex) if not np.isfinite(rr.omega)
          else freqresp(Md, [rr.omega])[..., 0])
-    b = solve(G, st, lower=False, rtol=rtol, target=1.0 / rr.t)
-    delta = rr.perturbation.copy()
-    lo = 1.0 / rr.t
-    return rr.omega, replace(b, upper=max(b.upper, lo), lower=lo, perturbation=delta,
-                             method=b.method + "; lower bound: parameter-space search",
-                             _state=(b._state[0], delta * b.sigma_max))
+    return rr.omega, perturbation_bounds(G, st, rr.perturbation.copy(), 1.0 / rr.t, rtol,
+                                         "parameter-space search")
 
 
 def sweep_fields(sw, Md, blocks, *, rtol: float, certify: bool, verification: dict,

@@ -16,6 +16,7 @@ import numpy as np
 
 from .._threads import with_blas_threads
 from ..beam.model import StructuralModel
+from ..beam.spec import check_number
 from ..errors import ConfigError
 from ..systems.plant import GeneralizedPlant
 from ..systems.plant import plant as make_plant
@@ -235,7 +236,6 @@ class _Setup:
             sampling_note=getattr(self, "note", ""))
 
     def run(self, name, K, check_stability, time_limit, form):
-        _check_run_options(time_limit, form)
         d = self.discretize(name, K, form)
         check = (self.model is not self.design) if check_stability is None else bool(
             check_stability)
@@ -250,11 +250,8 @@ class _Setup:
 
 
 def _check_run_options(time_limit, form) -> None:
-    if time_limit is not None and not (isinstance(time_limit, int | float)
-                                       and not isinstance(time_limit, bool)
-                                       and 0 < time_limit < math.inf):
-        raise ConfigError("time_limit", time_limit, "must be a positive number of seconds "
-                          "or None (no limit)")
+    if time_limit is not None:
+        check_number("time_limit", time_limit, unit="s, or None: no limit")
     if form not in ("auto", "modal", "dense"):
         raise ConfigError("controller_form", form, 'must be "auto", "modal" or "dense"')
 
@@ -343,6 +340,7 @@ def simulate(model, load, controller=None, plant=None, t_end=5.0, dt=None,
     Franklin, Powell & Workman, *Digital Control of Dynamic Systems* (1998), ch. 4 and 6
     (ZOH equivalents, sampled-data loops); Van Loan, IEEE TAC 23 (1978) 395-404.
     """
+    _check_run_options(time_limit, controller_form)
     s = _Setup(model, load, plant, t_end, dt, voltage_limit, x0, sensor_noise,
                {None: controller}, fast_poles)
     return s.run(None, s.K[None], check_stability, time_limit, controller_form)
@@ -383,6 +381,7 @@ def simulate_many(model, load, controllers, plant=None, t_end=5.0, dt=None,
                           "fast_poles"}
     if bad:
         raise ConfigError("options", sorted(bad), "unknown keyword arguments")
+    _check_run_options(options.get("time_limit", 600.0), options.get("controller_form", "auto"))
     noise = options.get("sensor_noise")
     s = _Setup(model, load, plant, t_end, dt, voltage_limit, x0, noise, dict(controllers),
                options.get("fast_poles", "keep"))

@@ -34,6 +34,7 @@ from .._summary_repr import (
     system_text,
 )
 from .._threads import with_blas_threads
+from ..beam.spec import check_number
 from ..errors import ConfigError, ConvergenceError, InfeasibleError
 from ..systems._ss import as_arrays, lazy_statespace, partition
 from ..systems.norms import hinfnorm
@@ -139,35 +140,28 @@ class HinfResult(SummaryRepr, Frozen):
         return s
 
 
-def _real(x) -> bool:
-    return isinstance(x, numbers.Real) and not isinstance(x, bool)
-
-
 def _check_args(gamma, rtol, backoff, max_iter=100, max_time=300.0):
-    if not (_real(rtol) and 1e-12 <= rtol <= 0.5):
+    if not 1e-12 <= check_number("rtol", rtol) <= 0.5:
         raise ConfigError("rtol", rtol, "must be a number in [1e-12, 0.5]")
-    if backoff is not None and not (_real(backoff) and 1 <= backoff < math.inf):
+    if backoff is not None and check_number("backoff", backoff) < 1:
         raise ConfigError("backoff", backoff, "must be a finite number >= 1 (e.g. 1.05)")
-    if not (isinstance(max_iter, numbers.Integral) and not isinstance(max_iter, bool)
-            and max_iter >= 1):
+    if isinstance(max_iter, bool) or not isinstance(max_iter, numbers.Integral) or max_iter < 1:
         raise ConfigError("max_iter", max_iter, "must be an integer >= 1")
-    if not (_real(max_time) and 0 < max_time < math.inf):
-        raise ConfigError("max_time", max_time, "must be a positive finite number of seconds")
+    check_number("max_time", max_time, unit="s")
     if gamma is None:
         return None, None
     if isinstance(gamma, tuple | list):
-        if len(gamma) != 2 or not all(_real(g) for g in gamma):
-            raise ConfigError("gamma", gamma, "a range must be a pair of numbers (gmin, gmax)")
-        lo, hi = (float(g) for g in gamma)
-        if not (0 <= lo < hi < math.inf):
+        if len(gamma) != 2:
+            raise ConfigError("gamma", gamma, "a range must be a pair (gmin, gmax)")
+        lo, hi = (check_number("gamma", g, allow_zero=True) for g in gamma)
+        if not lo < hi:
             raise ConfigError("gamma", gamma, "need 0 <= gmin < gmax < inf")
         return lo, hi
-    if not _real(gamma) or not 0 < float(gamma) < math.inf:
-        raise ConfigError("gamma", gamma, "must be a positive finite number")
+    g = check_number("gamma", gamma)
     if backoff is not None and backoff > 1:
         raise ConfigError("backoff", backoff, f"applies to the optimal level (gamma=None or a "
                           f"range); with gamma = {gamma} given, pass gamma={gamma} * {backoff}")
-    return float(gamma), float(gamma)
+    return g, g
 
 
 def _start(pn: norm_.Parts, parrott: float) -> float:
